@@ -1,0 +1,67 @@
+cmake_minimum_required(VERSION 3.25)
+# The version is defined here and only here; settle --version and settle.__version__ read it.
+project(settle VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SETTLE_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(SETTLE_BUILD_BENCH "Build the Google Benchmark targets" ON)
+option(SETTLE_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+
+# Every dependency is a Debian package (scripts/setup.sh installs them); nothing is downloaded.
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+# Warnings are errors on our own targets only, never on the dependencies' headers.
+function(settle_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                                           -Wno-sign-conversion -Werror)
+endfunction()
+
+if(SETTLE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+configure_file(include/settle/version.hpp.in ${CMAKE_BINARY_DIR}/generated/settle/version.hpp @ONLY)
+
+# settle::core: the algorithms. Eigen only, no I/O.
+add_library(settle_core STATIC
+  src/error.cpp
+  src/mode.cpp
+  src/shaper.cpp
+  src/robustness.cpp
+  src/design.cpp
+  src/design_ei.cpp
+  src/design_si.cpp
+)
+add_library(settle::core ALIAS settle_core)
+target_include_directories(settle_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>)
+target_link_libraries(settle_core PUBLIC Eigen3::Eigen)
+settle_warnings(settle_core)
+
+# settle::io: CSV and JSON readers and writers.
+add_library(settle_io STATIC src/io.cpp)
+add_library(settle::io ALIAS settle_io)
+target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohmann_json)
+settle_warnings(settle_io)
+
+add_subdirectory(apps/settle)
+
+if(SETTLE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SETTLE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,116 @@
+#include "cli.hpp"
+
+#include <charconv>
+#include <iostream>
+
+#include "settle/error.hpp"
+#include "settle/io.hpp"
+
+namespace settle::cli {
+
+void add_format_option(CLI::App& command, Format& format) {
+  command.add_option("--format", format, "Output format: text (for people, the default) or json")
+      ->transform(CLI::CheckedTransformer(
+          std::map<std::string, Format>{{"text", Format::text}, {"json", Format::json}},
+          CLI::ignore_case));
+}
+
+void add_shaper_options(CLI::App& command, ShaperOptions& o, bool required_shaper) {
+  std::string names;
+  for (ShaperKind k : kAllShaperKinds)
+    names += (names.empty() ? "" : ", ") + std::string(to_string(k));
+  auto* shaper = command.add_option("--shaper", o.shaper, "Shaper design: " + names);
+  if (required_shaper) shaper->required();
+  command.add_option("--frequency-hz", o.frequency_hz, "Natural frequency of the mode [Hz]");
+  command
+      .add_option("--damping", o.damping,
+                  "Damping ratio of the mode, in [0, 1); for si also a range ZLO:ZHI")
+      ->capture_default_str();
+  command.add_option("--mode", o.modes,
+                     "A mode F:Z (frequency [Hz]:damping ratio), repeated for several modes, "
+                     "instead of --frequency-hz/--damping");
+  command
+      .add_option("--vtol", o.vtol,
+                  "Tolerated residual vibration of ei, ei2, ei3 and si, in (0, 1)")
+      ->capture_default_str();
+  command.add_option("--band-hz", o.band_hz,
+                     "si: frequency band LO:HI [Hz] the shaper must cover (default f ± 20 %)");
+  command
+      .add_option("--sample-rate-hz", o.sample_rate_hz,
+                  "Command rate [Hz] the impulses must lie on; 0 = continuous time")
+      ->capture_default_str();
+}
+
+namespace {
+
+double parse_number(std::string_view text, const std::string& what) {
+  double value = 0.0;
+  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (text.empty() || ec != std::errc() || ptr != text.data() + text.size()) {
+    throw InvalidArgument(what + ": '" + std::string(text) + "' is not a number");
+  }
+  return value;
+}
+
+// Splits "A:B"; a single number gives A == B when `allow_single`.
+std::pair<double, double> parse_pair(const std::string& text, const std::string& what,
+                                     bool allow_single) {
+  const auto colon = text.find(':');
+  if (colon == std::string::npos) {
+    if (!allow_single) throw InvalidArgument(what + ": '" + text + "' must be of the form A:B");
+    const double v = parse_number(text, what);
+    return {v, v};
+  }
+  return {parse_number(std::string_view(text).substr(0, colon), what),
+          parse_number(std::string_view(text).substr(colon + 1), what)};
+}
+
+}  // namespace
+
+DesignRequest to_design_request(const ShaperOptions& o) {
+  DesignRequest request;
+  request.kind = parse_shaper_kind(o.shaper);
+  request.vtol = o.vtol;
+  request.sample_rate_hz = o.sample_rate_hz;
+  const bool is_si = request.kind == ShaperKind::si;
+  const auto [zeta_lo, zeta_hi] = parse_pair(o.damping, "--damping", true);
+  if (zeta_lo != zeta_hi) {
+    if (!is_si)
+      throw InvalidArgument("--damping " + o.damping +
+                            ": a damping range is only meaningful for si");
+    request.damping_range = Range{zeta_lo, zeta_hi};
+  }
+  if (!o.band_hz.empty()) {
+    if (!is_si) throw InvalidArgument("--band-hz is only meaningful for si");
+    const auto [lo, hi] = parse_pair(o.band_hz, "--band-hz", false);
+    request.band_hz = Range{lo, hi};
+  }
+  if (!o.modes.empty()) {
+    if (o.frequency_hz) throw InvalidArgument("give either --mode or --frequency-hz, not both");
+    for (const auto& m : o.modes) {
+      const auto [f, z] = parse_pair(m, "--mode", false);
+      request.modes.push_back({f, z});
+    }
+  } else if (o.frequency_hz) {
+    request.modes.push_back({*o.frequency_hz, 0.5 * (zeta_lo + zeta_hi)});
+  } else if (request.band_hz) {
+    // si over a band alone: the band defines the frequencies; the mode is its centre.
+    request.modes.push_back(
+        {0.5 * (request.band_hz->low + request.band_hz->high), 0.5 * (zeta_lo + zeta_hi)});
+  } else {
+    throw InvalidArgument(
+        "no mode given: use --frequency-hz F --damping Z, --mode F:Z, or for si --band-hz LO:HI");
+  }
+  return request;
+}
+
+void write_output(const std::string& path, const std::string& content) {
+  if (path.empty() || path == "-") {
+    std::cout << content;
+    std::cout.flush();
+  } else {
+    write_file_atomic(path, content);
+  }
+}
+
+}  // namespace settle::cli

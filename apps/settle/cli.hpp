@@ -1,0 +1,52 @@
+#pragma once
+// Shared pieces of the settle command-line tool: exit codes, output format, the shaper options
+// that design, sensitivity and shape have in common.
+
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <iosfwd>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "settle/design.hpp"
+
+namespace settle::cli {
+
+/// Exit codes of DESIGN.md's contract.
+enum ExitCode : int { kOk = 0, kBadUsage = 2, kBadInput = 3, kNoResult = 4 };
+
+/// Output format of a command that prints a result.
+enum class Format { text, json };
+
+/// Adds `--format text|json` to a command.
+void add_format_option(CLI::App& command, Format& format);
+
+/// The shaper options of `settle design` (also used by sensitivity and shape).
+struct ShaperOptions {
+  std::string shaper;
+  std::optional<double> frequency_hz;
+  std::string damping = "0";       // "Z" or, for si, "ZLO:ZHI"
+  std::vector<std::string> modes;  // "F:Z" repeated
+  double vtol = 0.05;
+  std::string band_hz;  // "LO:HI"
+  double sample_rate_hz = 0.0;
+};
+
+/// Adds --shaper, --frequency-hz, --damping, --mode, --vtol, --band-hz, --sample-rate-hz.
+/// With `required_shaper` false, --shaper is optional (shape can take --model instead).
+void add_shaper_options(CLI::App& command, ShaperOptions& options, bool required_shaper = true);
+
+/// Turns the parsed options into a design request; throws settle::InvalidArgument on
+/// inconsistent or malformed values.
+DesignRequest to_design_request(const ShaperOptions& options);
+
+/// Registers a subcommand. Every file cmd_*.cpp provides one of these; main.cpp calls them.
+using Register = std::function<void(CLI::App&)>;
+void register_design(CLI::App& app);
+void register_sensitivity(CLI::App& app);
+
+/// Writes text to a file atomically or, for "-" or empty, to stdout.
+void write_output(const std::string& path, const std::string& content);
+
+}  // namespace settle::cli

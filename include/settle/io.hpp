@@ -1,0 +1,61 @@
+#pragma once
+/// \file io.hpp
+/// CSV and JSON readers and writers for settle's value types. Every reader reports malformed
+/// input as InvalidData naming the source, the line and the column; every writer writes to a
+/// temporary file beside the target and renames it, so a failed run leaves no partial file.
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "settle/shaper.hpp"
+
+namespace settle {
+
+/// A numeric CSV table: a header row of column names, then rows of finite numbers.
+struct CsvTable {
+  /// Where the table came from (file path or "<stdin>"), for messages.
+  std::string source;
+  /// Column names, in file order.
+  std::vector<std::string> columns;
+  /// data[c][r]: column-major values, every column of the same length.
+  std::vector<std::vector<double>> data;
+
+  /// Number of data rows.
+  [[nodiscard]] std::size_t rows() const { return data.empty() ? 0 : data.front().size(); }
+  /// Index of a column by exact name; throws InvalidData listing the available columns.
+  [[nodiscard]] std::size_t index_of(std::string_view name) const;
+  /// True when a column of that name exists.
+  [[nodiscard]] bool has(std::string_view name) const;
+  /// A column by name; throws InvalidData listing the available columns.
+  [[nodiscard]] const std::vector<double>& column(std::string_view name) const;
+  friend bool operator==(const CsvTable&, const CsvTable&) = default;
+};
+
+/// Parses CSV text (comma-separated, header first, blank lines and lines starting with '#'
+/// skipped). Throws InvalidData for a row with the wrong number of fields, an empty field,
+/// text where a number belongs, NaN or infinity, naming `source`, the 1-based line and the
+/// column. Requires at least one column and one data row.
+CsvTable parse_csv(std::string_view text, std::string source);
+
+/// Reads and parses a CSV file; throws IoError if it cannot be read.
+CsvTable read_csv(const std::filesystem::path& path);
+
+/// Formats a table as CSV with shortest round-trip numbers.
+std::string format_csv(const std::vector<std::string>& columns,
+                       const std::vector<std::vector<double>>& column_data);
+
+/// Writes `content` to `path` atomically (temporary file in the same directory, then rename).
+/// Throws IoError on failure, leaving no partial file behind.
+void write_file_atomic(const std::filesystem::path& path, std::string_view content);
+
+/// The JSON form of a shaper, DESIGN.md's contract: {"shaper", "modes": [{"frequency_hz",
+/// "damping_ratio"}], "impulses": [{"time_s", "amplitude"}], "duration_s"} plus
+/// "sample_rate_hz" (0 for continuous). Indented by `indent` spaces (−1: compact).
+std::string shaper_to_json(const Shaper& shaper, int indent = 2);
+
+/// Parses shaper_to_json()'s output back; throws InvalidData on a malformed document.
+Shaper shaper_from_json(std::string_view text, std::string_view source);
+
+}  // namespace settle

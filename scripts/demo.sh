@@ -1,0 +1,6 @@
+#!/usr/bin/env bash
+# Sets everything up (scripts/setup.sh) and runs the demo.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+./build/settle design --shaper ei --frequency-hz 2.8444 --damping 0.0089

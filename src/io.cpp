@@ -1,0 +1,198 @@
+#include "settle/io.hpp"
+
+#include <unistd.h>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <system_error>
+
+#include "settle/error.hpp"
+
+namespace settle {
+
+std::size_t CsvTable::index_of(std::string_view name) const {
+  for (std::size_t i = 0; i < columns.size(); ++i) {
+    if (columns[i] == name) return i;
+  }
+  std::string known;
+  for (const auto& c : columns) known += (known.empty() ? "" : ", ") + c;
+  throw InvalidData(source + ": no column '" + std::string(name) + "' (columns: " + known + ")");
+}
+
+bool CsvTable::has(std::string_view name) const {
+  for (const auto& c : columns) {
+    if (c == name) return true;
+  }
+  return false;
+}
+
+const std::vector<double>& CsvTable::column(std::string_view name) const {
+  return data[index_of(name)];
+}
+
+namespace {
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
+    s.remove_suffix(1);
+  return s;
+}
+
+std::vector<std::string_view> split_fields(std::string_view line) {
+  std::vector<std::string_view> fields;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    fields.push_back(
+        trim(line.substr(start, comma == std::string_view::npos ? comma : comma - start)));
+    if (comma == std::string_view::npos) break;
+    start = comma + 1;
+  }
+  return fields;
+}
+
+}  // namespace
+
+CsvTable parse_csv(std::string_view text, std::string source) {
+  CsvTable table;
+  table.source = std::move(source);
+  std::size_t line_number = 0;
+  std::size_t pos = 0;
+  bool have_header = false;
+  while (pos <= text.size()) {
+    const std::size_t end = text.find('\n', pos);
+    std::string_view line = text.substr(pos, end == std::string_view::npos ? end : end - pos);
+    pos = end == std::string_view::npos ? text.size() + 1 : end + 1;
+    ++line_number;
+    line = trim(line);
+    if (line.empty() || line.front() == '#') continue;
+    const auto fields = split_fields(line);
+    const std::string where = table.source + " line " + std::to_string(line_number);
+    if (!have_header) {
+      for (auto f : fields) {
+        if (f.empty()) throw InvalidData(where + ": the header has an empty column name");
+        table.columns.emplace_back(f);
+      }
+      table.data.resize(table.columns.size());
+      have_header = true;
+      continue;
+    }
+    if (fields.size() != table.columns.size()) {
+      throw InvalidData(where + ": " + std::to_string(fields.size()) + " fields, the header has " +
+                        std::to_string(table.columns.size()));
+    }
+    for (std::size_t c = 0; c < fields.size(); ++c) {
+      const std::string_view f = fields[c];
+      double value = 0.0;
+      const char* first = f.data();
+      const char* last = f.data() + f.size();
+      if (!f.empty() && *first == '+') ++first;
+      const auto [ptr, ec] = std::from_chars(first, last, value);
+      if (f.empty() || ec != std::errc() || ptr != last) {
+        throw InvalidData(where + ", column '" + table.columns[c] + "': '" + std::string(f) +
+                          "' is not a number");
+      }
+      if (!std::isfinite(value)) {
+        throw InvalidData(where + ", column '" + table.columns[c] + "': '" + std::string(f) +
+                          "' is not a finite number");
+      }
+      table.data[c].push_back(value);
+    }
+  }
+  if (!have_header) throw InvalidData(table.source + ": empty file, expected a header row");
+  if (table.rows() == 0) throw InvalidData(table.source + ": a header but no data rows");
+  return table;
+}
+
+CsvTable read_csv(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError("cannot open '" + path.string() + "' for reading");
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) throw IoError("cannot read '" + path.string() + "'");
+  return parse_csv(buffer.str(), path.string());
+}
+
+std::string format_csv(const std::vector<std::string>& columns,
+                       const std::vector<std::vector<double>>& column_data) {
+  std::string out;
+  for (std::size_t c = 0; c < columns.size(); ++c) out += (c ? "," : "") + columns[c];
+  out += '\n';
+  const std::size_t rows = column_data.empty() ? 0 : column_data.front().size();
+  for (std::size_t r = 0; r < rows; ++r) {
+    for (std::size_t c = 0; c < column_data.size(); ++c) {
+      if (c) out += ',';
+      out += format_number(column_data[c][r]);
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+void write_file_atomic(const std::filesystem::path& path, std::string_view content) {
+  const std::filesystem::path tmp =
+      path.string() + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw IoError("cannot open '" + tmp.string() + "' for writing");
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+    out.flush();
+    if (!out) {
+      out.close();
+      std::error_code ignored;
+      std::filesystem::remove(tmp, ignored);
+      throw IoError("cannot write '" + path.string() + "'");
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw IoError("cannot move '" + tmp.string() + "' to '" + path.string() + "': " + ec.message());
+  }
+}
+
+std::string shaper_to_json(const Shaper& shaper, int indent) {
+  nlohmann::ordered_json j;
+  j["shaper"] = shaper.name;
+  j["modes"] = nlohmann::ordered_json::array();
+  for (const Mode& m : shaper.modes) {
+    j["modes"].push_back({{"frequency_hz", m.frequency_hz}, {"damping_ratio", m.damping_ratio}});
+  }
+  j["impulses"] = nlohmann::ordered_json::array();
+  for (const Impulse& p : shaper.impulses) {
+    j["impulses"].push_back({{"time_s", p.time_s}, {"amplitude", p.amplitude}});
+  }
+  j["duration_s"] = shaper.duration_s();
+  j["sample_rate_hz"] = shaper.sample_rate_hz;
+  return j.dump(indent);
+}
+
+Shaper shaper_from_json(std::string_view text, std::string_view source) {
+  try {
+    const auto j = nlohmann::json::parse(text);
+    std::vector<Mode> modes;
+    for (const auto& m : j.at("modes")) {
+      modes.push_back({m.at("frequency_hz").get<double>(), m.at("damping_ratio").get<double>()});
+    }
+    std::vector<Impulse> impulses;
+    for (const auto& p : j.at("impulses")) {
+      impulses.push_back({p.at("time_s").get<double>(), p.at("amplitude").get<double>()});
+    }
+    Shaper s{j.at("shaper").get<std::string>(), std::move(modes), std::move(impulses),
+             j.value("sample_rate_hz", 0.0)};
+    s.validate();
+    return s;
+  } catch (const nlohmann::json::exception& e) {
+    throw InvalidData(std::string(source) + ": not a settle shaper document: " + e.what());
+  } catch (const InvalidArgument& e) {
+    throw InvalidData(std::string(source) + ": " + e.what());
+  }
+}
+
+}  // namespace settle

@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# The command-line contract of DESIGN.md, run against the real executable: exit codes, JSON
+# field names, error messages. Usage: cli_contract.sh path/to/settle
+set -u
+settle=$1
+fail=0
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+
+expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
+  local want=$1 what=$2; shift 3
+  "$settle" "$@" >"$tmp/out" 2>"$tmp/err"
+  local got=$?
+  if [ "$got" != "$want" ]; then
+    echo "FAIL: $what: exit $got, expected $want: settle $*"; cat "$tmp/err"; fail=1
+  fi
+}
+expect_in() {  # expect_in FILE TEXT DESCRIPTION
+  if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in output:"; cat "$1"; fail=1; fi
+}
+
+expect_code 0 "version" -- --version
+expect_in "$tmp/out" "settle 0." "version string"
+expect_code 0 "help" -- --help
+expect_code 2 "no subcommand" --
+expect_code 2 "unknown option" -- design --shaper zv --frequency-hz 5 --bogus
+expect_code 0 "design help" -- design --help
+
+expect_code 0 "design zv json" -- design --shaper zv --frequency-hz 2.8444 --damping 0.0089 --format json
+for key in '"shaper"' '"modes"' '"frequency_hz"' '"damping_ratio"' '"impulses"' '"time_s"' '"amplitude"' '"duration_s"'; do
+  expect_in "$tmp/out" "$key" "design JSON field"
+done
+expect_code 0 "design ei text" -- design --shaper ei --frequency-hz 5 --damping 0.05
+expect_in "$tmp/out" "insensitivity width" "design text table"
+expect_in "$tmp/out" "+10 %" "design text table"
+expect_code 0 "two modes" -- design --shaper zvd --mode 3:0.02 --mode 11:0.05 --sample-rate-hz 500 --format json
+expect_in "$tmp/out" '"zvd*zvd"' "multi-mode name"
+
+expect_code 2 "unknown shaper" -- design --shaper zz --frequency-hz 5
+expect_in "$tmp/err" "unknown shaper 'zz'" "unknown shaper message"
+expect_code 2 "damping out of range" -- design --shaper zv --frequency-hz 5 --damping 1.2
+expect_in "$tmp/err" "damping ratio 1.2" "damping message"
+expect_code 2 "negative frequency" -- design --shaper zv --frequency-hz -5
+expect_code 2 "nan frequency" -- design --shaper zv --frequency-hz nan
+expect_code 2 "vtol" -- design --shaper ei --frequency-hz 5 --vtol 1.5
+expect_code 2 "above Nyquist" -- design --shaper zv --frequency-hz 20 --sample-rate-hz 33
+expect_in "$tmp/err" "Nyquist" "Nyquist message"
+expect_code 2 "no mode" -- design --shaper zv
+expect_code 2 "band for zv" -- design --shaper zv --frequency-hz 5 --band-hz 4:6
+
+expect_code 0 "sensitivity" -- sensitivity --shaper zvd --frequency-hz 5 --damping 0.01 --from-hz 2 --to-hz 8 --points 7
+expect_in "$tmp/out" "frequency_hz,residual" "sensitivity header"
+[ "$(wc -l <"$tmp/out")" = 8 ] || { echo "FAIL: sensitivity row count"; fail=1; }
+expect_code 0 "sensitivity to file" -- sensitivity --shaper zv --frequency-hz 5 --from-hz 2 --to-hz 8 -o "$tmp/s.csv"
+[ -s "$tmp/s.csv" ] || { echo "FAIL: sensitivity -o wrote nothing"; fail=1; }
+expect_code 2 "reversed range" -- sensitivity --shaper zv --frequency-hz 5 --from-hz 8 --to-hz 2
+expect_code 3 "unwritable output" -- sensitivity --shaper zv --frequency-hz 5 --from-hz 2 --to-hz 8 -o /nonexistent-dir/s.csv
+
+exit $fail

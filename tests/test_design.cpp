@@ -1,0 +1,249 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "settle/design.hpp"
+#include "settle/error.hpp"
+#include "settle/robustness.hpp"
+#include "test_support.hpp"
+
+using namespace settle;
+
+namespace {
+
+// Heights of the humps of V(f): the local maxima inside the contiguous region around f_n
+// where V ≤ limit, each refined by golden section. For an exact design a limit just above
+// vtol holds exactly its humps (a hump that overshoots cuts the region and changes the
+// count); heavy damping can leave an outer lobe below 1.5 vtol, so the limit must be tight.
+std::vector<double> hump_heights(const Shaper& s, const Mode& m, double limit) {
+  auto v = [&](double r) {
+    return residual_vibration(s, Mode{r * m.frequency_hz, m.damping_ratio});
+  };
+  const double step = 5e-4;
+  auto region_edge = [&](double dir) {
+    double r = 1.0;
+    while (r + dir * step > 0.05 && r + dir * step < 4.0 && v(r + dir * step) <= limit)
+      r += dir * step;
+    return r;
+  };
+  const double lo = region_edge(-1.0), hi = region_edge(1.0);
+  std::vector<double> humps;
+  for (double r = lo + step; r < hi - step; r += step) {
+    if (v(r) >= v(r - step) && v(r) > v(r + step)) {
+      double a = r - step, b = r + step;
+      const double g = (std::sqrt(5.0) - 1) / 2;
+      for (int k = 0; k < 60; ++k) {
+        const double c = b - g * (b - a), d = a + g * (b - a);
+        if (v(c) > v(d))
+          b = d;
+        else
+          a = c;
+      }
+      humps.push_back(v(0.5 * (a + b)));
+    }
+  }
+  return humps;
+}
+
+}  // namespace
+
+// The paper's eq. 33 single-joint shapers; ω_n = 17.872 rad/s (not Hz, NOTES §1), ζ = 0.0089.
+TEST(Design, PaperSingleJointShapers) {
+  const Mode rig = mode_from_omega(17.872, 0.0089);
+  const Shaper s_zv = zv(rig);
+  ASSERT_EQ(s_zv.impulses.size(), 2u);
+  EXPECT_NEAR(s_zv.impulses[0].amplitude, 0.5070, 1e-4);
+  EXPECT_NEAR(s_zv.impulses[1].amplitude, 0.4930, 1e-4);
+  EXPECT_NEAR(s_zv.impulses[1].time_s, 0.1758, 5e-5);
+  const Shaper s_zvd = zvd(rig);
+  ASSERT_EQ(s_zvd.impulses.size(), 3u);
+  // The paper prints 0.2570/0.4999/0.2431; the exact values are 0.25712/0.50009/0.24297
+  // (its rounding is off by up to 2e-4), so the tolerance is 3e-4.
+  EXPECT_NEAR(s_zvd.impulses[0].amplitude, 0.2570, 3e-4);
+  EXPECT_NEAR(s_zvd.impulses[1].amplitude, 0.4999, 3e-4);
+  EXPECT_NEAR(s_zvd.impulses[2].amplitude, 0.2431, 3e-4);
+  EXPECT_NEAR(s_zvd.impulses[1].time_s, 0.1758, 5e-5);
+  EXPECT_NEAR(s_zvd.impulses[2].time_s, 0.3516, 5e-5);
+}
+
+TEST(Design, ZvFamilyIsExactAtRandomModes) {
+  std::mt19937_64 rng(test::seed());
+  std::uniform_real_distribution<double> f(0.2, 80.0), z(0.0, 0.6);
+  for (int i = 0; i < 200; ++i) {
+    const Mode m{f(rng), z(rng)};
+    for (int order = 0; order <= 4; ++order) {
+      const Shaper s = zv_family(m, order);
+      EXPECT_LT(residual_vibration(s, m), 1e-12) << m.to_string() << " order " << order;
+      EXPECT_NEAR(s.duration_s(), 0.5 * (order + 1) * m.damped_period_s(), 1e-12);
+      EXPECT_TRUE(s.is_positive());
+    }
+    EXPECT_LT(residual_vibration(mzv(m), m), 1e-12) << m.to_string();
+    EXPECT_NEAR(mzv(m).duration_s(), 0.75 * m.damped_period_s(), 1e-12);
+  }
+}
+
+// A derivative constraint makes the zero at f_n a double zero: V grows like h² instead of h.
+TEST(Design, ZvdHasZeroSlopeAtTheMode) {
+  const Mode m{7.3, 0.04};
+  auto v = [&](const Shaper& s, double h) {
+    return residual_vibration(s, Mode{m.frequency_hz * (1 + h), m.damping_ratio});
+  };
+  const Shaper s = zvd(m);
+  for (double h : {1e-3, -1e-3}) {
+    EXPECT_LT(v(s, h), 1e-5);
+    EXPECT_NEAR(v(s, 2 * h) / v(s, h), 4.0, 0.05);  // quadratic
+  }
+  // Central difference of V at f_n vanishes to O(h).
+  EXPECT_LT(std::abs(v(s, 1e-5) - v(s, -1e-5)) / (2e-5), 1e-4);
+  // ZV for contrast: linear growth, slope π/2 per unit relative error (undamped).
+  EXPECT_NEAR(v(zv(m), 1e-3) / v(zv(m), 2e-3), 0.5, 0.01);
+}
+
+TEST(Design, EiFamilyHumpsEqualTolerance) {
+  for (int humps = 1; humps <= 3; ++humps) {
+    for (double zeta : {0.0, 0.01, 0.05, 0.1, 0.2, 0.3}) {
+      for (double vtol : {0.02, 0.05, 0.1}) {
+        // ei3's outermost zero runs off to high frequency near ζ = 0.27 (V = 5 %) and 0.21
+        // (V = 10 %); there the exact family ends and ei3 reports NoResult (si covers it).
+        if (humps == 3 && zeta > 0.2 && vtol != 0.05) continue;
+        const Mode m{5.0, zeta};
+        const Shaper s = ei_family(m, humps, vtol);
+        const auto h = hump_heights(s, m, vtol * 1.001);
+        // Exactly `humps` maxima touch vtol; heavy damping can add an outer lobe, but only below.
+        const auto touching =
+            std::count_if(h.begin(), h.end(), [&](double x) { return std::abs(x - vtol) < 1e-4; });
+        EXPECT_EQ(touching, humps) << "humps " << humps << " zeta " << zeta << " vtol " << vtol;
+        for (double height : h) {
+          EXPECT_LE(height, vtol + 1e-4) << "humps " << humps << " zeta " << zeta;
+          if (std::abs(height - vtol) >= 1e-4) {
+            EXPECT_GE(zeta, 0.1) << "extra lobe at low damping";
+          }
+        }
+        EXPECT_TRUE(s.is_positive());
+        if (humps % 2 == 1) {
+          EXPECT_NEAR(residual_vibration(s, m), vtol, 1e-10);
+        } else {
+          EXPECT_LT(residual_vibration(s, m), 1e-10);
+        }
+      }
+    }
+  }
+}
+
+// The published curve fit (Singhose 1997) overshoots as damping grows; the exact solve does
+// not (NOTES §2: hump 5.07 % at ζ = 0.1, V = 5 %).
+TEST(Design, PublishedEiFitOvershootsWhereExactDoesNot) {
+  const Mode m{5.0, 0.1};
+  const auto fit = hump_heights(ei_curve_fit(m, 0.05), m, 0.075);
+  ASSERT_EQ(fit.size(), 1u);
+  EXPECT_GT(std::abs(fit[0] - 0.05), 5e-4);
+  const auto exact = hump_heights(ei(m, 0.05), m, 0.075);
+  ASSERT_EQ(exact.size(), 1u);
+  EXPECT_NEAR(exact[0], 0.05, 1e-6);
+}
+
+TEST(Design, EiFamilyReportsWhereItEnds) {
+  EXPECT_THROW(ei3(Mode{5.0, 0.28}, 0.05), NoResult);
+  EXPECT_THROW(ei2(Mode{5.0, 0.5}, 0.2), NoResult);
+}
+
+TEST(Design, UndampedEiMatchesClosedForm) {
+  const Mode m{2.0, 0.0};
+  const Shaper s = ei(m, 0.05);
+  ASSERT_EQ(s.impulses.size(), 3u);
+  EXPECT_NEAR(s.impulses[0].amplitude, 1.05 / 4, 1e-10);
+  EXPECT_NEAR(s.impulses[1].amplitude, 0.95 / 2, 1e-10);
+  EXPECT_NEAR(s.impulses[1].time_s, 0.25, 1e-10);
+  EXPECT_NEAR(s.impulses[2].time_s, 0.5, 1e-10);
+  const Shaper s3 = ei3(m, 0.05);
+  ASSERT_EQ(s3.impulses.size(), 5u);
+  const double v = 0.05;
+  EXPECT_NEAR(s3.impulses[0].amplitude, (1 + 3 * v + 2 * std::sqrt(2 * (v * v + v))) / 16, 1e-10);
+  EXPECT_NEAR(s3.duration_s(), 1.0, 1e-10);
+}
+
+TEST(Design, DiscreteGridKeepsZeroVibration) {
+  struct Case {
+    double rate, f;
+  };
+  for (const Case c : {Case{33.0, 7.0}, Case{33.0, 13.0}, Case{250.0, 3.3}, Case{250.0, 14.0},
+                       Case{1000.0, 7.77}, Case{1000.0, 13.1}}) {
+    const Mode m{c.f, 0.01};
+    for (const Shaper& s : {zv(m, c.rate), zvd(m, c.rate), mzv(m, c.rate)}) {
+      EXPECT_LT(residual_vibration(s, m), 1e-9) << s.name << " " << c.rate << " Hz";
+      EXPECT_EQ(s.sample_rate_hz, c.rate);
+      EXPECT_NO_THROW(s.validate());  // every impulse on the grid, ΣA = 1
+      EXPECT_TRUE(s.is_positive());
+    }
+    for (const Shaper& s : {ei(m, 0.05, c.rate), ei2(m, 0.05, c.rate)}) {
+      EXPECT_NO_THROW(s.validate());
+      EXPECT_TRUE(s.is_positive());
+      if (c.rate < 250.0)
+        continue;  // at 33 Hz the split reshapes the curve; si is the design there
+      // With ≥ 7 samples per period the grid shaper keeps the continuous design's promise:
+      // V ≤ vtol over the continuous design's insensitivity band, within 1 %.
+      const Shaper continuous = s.name == "ei" ? ei(m, 0.05) : ei2(m, 0.05);
+      const InsensitivityBand band = insensitivity_band(continuous, m, 0.05);
+      for (double f = band.low_hz; f <= band.high_hz; f += 1e-3 * c.f) {
+        ASSERT_LE(residual_vibration(s, Mode{f, m.damping_ratio}), 0.05 * 1.01)
+            << s.name << " " << f;
+      }
+    }
+  }
+}
+
+// Rounding impulse times to the grid (the naive way) leaves 0.3–3 % at these cases.
+TEST(Design, RoundingToTheGridWouldLeaveVibration) {
+  for (const auto& [rate, f] :
+       std::vector<std::pair<double, double>>{{1000.0, 13.1}, {250.0, 5.3}}) {
+    const Mode m{f, 0.01};
+    Shaper rounded = zv(m);
+    for (auto& p : rounded.impulses) p.time_s = std::round(p.time_s * rate) / rate;
+    const double naive = residual_vibration(rounded, m);
+    EXPECT_GT(naive, 3e-3) << rate << " Hz";
+    EXPECT_LT(naive, 3e-2) << rate << " Hz";
+    EXPECT_LT(residual_vibration(zv(m, rate), m), 1e-9);
+  }
+}
+
+TEST(Design, MultiModeConvolutionSuppressesEveryMode) {
+  DesignRequest r;
+  r.kind = ShaperKind::zvd;
+  r.modes = {{3.0, 0.02}, {11.5, 0.05}};
+  r.sample_rate_hz = 500.0;
+  const Shaper s = design(r);
+  EXPECT_EQ(s.name, "zvd*zvd");
+  EXPECT_EQ(s.modes.size(), 2u);
+  for (const Mode& m : r.modes) EXPECT_LT(residual_vibration(s, m), 1e-9);
+  EXPECT_NO_THROW(s.validate());
+}
+
+TEST(Design, RejectsBadInput) {
+  EXPECT_THROW(zv(Mode{0.0, 0.01}), InvalidArgument);
+  EXPECT_THROW(zv(Mode{NAN, 0.01}), InvalidArgument);
+  EXPECT_THROW(zvd(Mode{INFINITY, 0.01}), InvalidArgument);
+  EXPECT_THROW(zv(Mode{5.0, 1.0}), InvalidArgument);
+  EXPECT_THROW(zv(Mode{5.0, -0.1}), InvalidArgument);
+  EXPECT_THROW(ei(Mode{5.0, 0.01}, 0.0), InvalidArgument);
+  EXPECT_THROW(ei(Mode{5.0, 0.01}, 1.0), InvalidArgument);
+  EXPECT_THROW(ei2(Mode{5.0, 0.01}, NAN), InvalidArgument);
+  EXPECT_THROW(zv_family(Mode{5.0, 0.01}, -1), InvalidArgument);
+  EXPECT_THROW(parse_shaper_kind("zz"), InvalidArgument);
+  EXPECT_THROW(design(DesignRequest{}), InvalidArgument);  // no modes
+  try {
+    zv(Mode{20.0, 0.01}, 33.0);
+    FAIL();
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("Nyquist"), std::string::npos) << e.what();
+  }
+  try {
+    parse_shaper_kind("zz");
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("zv, zvd, zvdd, zvddd, mzv, ei, ei2, ei3, si"),
+              std::string::npos);
+  }
+  EXPECT_THROW(zv(Mode{5.0, 0.01}, -1.0), InvalidArgument);
+  EXPECT_THROW(discretize(zv(Mode{5.0, 0.01}), Mode{5.0, 0.01}, 0.0), InvalidArgument);
+}
