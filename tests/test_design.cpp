@@ -59,11 +59,10 @@ TEST(Design, PaperSingleJointShapers) {
   EXPECT_NEAR(s_zv.impulses[1].time_s, 0.1758, 5e-5);
   const Shaper s_zvd = zvd(rig);
   ASSERT_EQ(s_zvd.impulses.size(), 3u);
-  // The paper prints 0.2570/0.4999/0.2431; the exact values are 0.25712/0.50009/0.24297
-  // (its rounding is off by up to 2e-4), so the tolerance is 3e-4.
-  EXPECT_NEAR(s_zvd.impulses[0].amplitude, 0.2570, 3e-4);
-  EXPECT_NEAR(s_zvd.impulses[1].amplitude, 0.4999, 3e-4);
-  EXPECT_NEAR(s_zvd.impulses[2].amplitude, 0.2431, 3e-4);
+  // The paper prints 0.2570/0.4999/0.2431 (exact: 0.257039/0.499902/0.243059).
+  EXPECT_NEAR(s_zvd.impulses[0].amplitude, 0.2570, 1e-4);
+  EXPECT_NEAR(s_zvd.impulses[1].amplitude, 0.4999, 1e-4);
+  EXPECT_NEAR(s_zvd.impulses[2].amplitude, 0.2431, 1e-4);
   EXPECT_NEAR(s_zvd.impulses[1].time_s, 0.1758, 5e-5);
   EXPECT_NEAR(s_zvd.impulses[2].time_s, 0.3516, 5e-5);
 }

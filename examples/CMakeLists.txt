@@ -1,0 +1,13 @@
+# Numbered examples, each run as a smoke test.
+foreach(example 01_design_shaper)
+  add_executable(example_${example} ${example}.cpp)
+  target_link_libraries(example_${example} PRIVATE settle::core)
+  settle_warnings(example_${example})
+  if(SETTLE_BUILD_TESTS)
+    add_test(NAME example_${example} COMMAND example_${example})
+    if(SETTLE_BUILD_PYTHON AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${example}.py)
+      add_test(NAME example_${example}_py COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/${example}.py)
+      set_tests_properties(example_${example}_py PROPERTIES ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python")
+    endif()
+  endif()
+endforeach()
