@@ -39,50 +39,107 @@ struct Problem {
   }
   [[nodiscard]] int unknowns() const { return n + (n - 1) + free_zeros + free_humps; }
 
-  // Vibration vector P(r) and its derivative dP/dr for the impulses in x.
-  void vector_at(const Eigen::VectorXd& x, double r, Complex& p, Complex& dp) const {
+  // Columns of x: amplitudes [0, n), times t_1..t_{n−1} [n, 2n−1), free zero frequencies,
+  // then free hump frequencies.
+  [[nodiscard]] int time_col(int i) const { return n + i - 1; }
+  [[nodiscard]] int zero_col(int j) const { return 2 * n - 1 + j; }
+  [[nodiscard]] int hump_col(int j) const { return 2 * n - 1 + free_zeros + j; }
+
+  // At ratio r: P = Σ A_i E_i, P' = dP/dr, P'' = d²P/dr² with E_i = exp(c r (t_i − t_n)),
+  // and the gradients of P and P' with respect to the amplitudes and times.
+  struct Eval {
+    Complex p, dp, ddp;
+    Complex grad_p[2 * 5 - 1], grad_dp[2 * 5 - 1];  // n ≤ 5 impulses
+  };
+
+  void evaluate(const Eigen::VectorXd& x, double r, Eval& e) const {
     const Complex c = 2.0 * kPi * Complex(zeta, std::sqrt(1.0 - zeta * zeta));
-    const double tn = x(n + n - 2);
-    p = 0.0;
-    dp = 0.0;
+    const double tn = x(time_col(n - 1));
+    e.p = e.dp = e.ddp = 0.0;
+    Complex sum_last_p = 0.0, sum_last_dp = 0.0;  // contributions to ∂/∂t_n
     for (int i = 0; i < n; ++i) {
-      const double ti = i == 0 ? 0.0 : x(n + i - 1);
-      const Complex e = x(i) * std::exp(c * (r * (ti - tn)));
-      p += e;
-      dp += e * c * (ti - tn);
+      const double d = i == 0 ? -tn : x(time_col(i)) - tn;
+      const Complex ei = std::exp(c * (r * d));
+      const double a = x(i);
+      e.p += a * ei;
+      e.dp += a * c * d * ei;
+      e.ddp += a * c * c * d * d * ei;
+      e.grad_p[i] = ei;
+      e.grad_dp[i] = c * d * ei;
+      if (i > 0 && i < n - 1) {
+        e.grad_p[time_col(i)] = a * ei * c * r;
+        e.grad_dp[time_col(i)] = a * c * ei * (1.0 + c * r * d);
+      }
+      if (i < n - 1) {
+        sum_last_p -= a * ei * c * r;
+        sum_last_dp -= a * c * ei * (1.0 + c * r * d);
+      }
     }
+    e.grad_p[time_col(n - 1)] = sum_last_p;
+    e.grad_dp[time_col(n - 1)] = sum_last_dp;
+  }
+
+  // Residuals f and their Jacobian; `free_col` is the column of the feature's frequency when
+  // it is an unknown, −1 when pinned at r = 1.
+  void residual(const Eigen::VectorXd& x, Eigen::VectorXd& f, Eigen::MatrixXd* jac) const {
+    const int u = unknowns();
+    f.resize(u);
+    if (jac) jac->setZero(u, u);
+    int row = 0;
+    f(row) = x.head(n).sum() - 1.0;
+    if (jac) jac->row(row).head(n).setOnes();
+    ++row;
+    const bool middle_hump = humps % 2 == 1;
+    const int shaper_cols = 2 * n - 1;
+    Eval e;
+    auto zero_rows = [&](double r, int free_col) {
+      evaluate(x, r, e);
+      f(row) = e.p.real();
+      f(row + 1) = e.p.imag();
+      if (jac) {
+        for (int k = 0; k < shaper_cols; ++k) {
+          (*jac)(row, k) = e.grad_p[k].real();
+          (*jac)(row + 1, k) = e.grad_p[k].imag();
+        }
+        if (free_col >= 0) {
+          (*jac)(row, free_col) = e.dp.real();
+          (*jac)(row + 1, free_col) = e.dp.imag();
+        }
+      }
+      row += 2;
+    };
+    auto hump_rows = [&](double r, int free_col) {
+      evaluate(x, r, e);
+      const double mag = std::max(std::abs(e.p), 1e-300);
+      const double slope = (std::conj(e.p) * e.dp).real() / mag;
+      f(row) = mag - vtol;
+      f(row + 1) = slope;
+      if (jac) {
+        auto fill = [&](int col, Complex dp_dx, Complex ddp_dx) {
+          const double dmag = (std::conj(e.p) * dp_dx).real() / mag;
+          (*jac)(row, col) = dmag;
+          (*jac)(row + 1, col) =
+              (std::conj(dp_dx) * e.dp + std::conj(e.p) * ddp_dx).real() / mag - slope * dmag / mag;
+        };
+        for (int k = 0; k < shaper_cols; ++k) fill(k, e.grad_p[k], e.grad_dp[k]);
+        if (free_col >= 0) fill(free_col, e.dp, e.ddp);
+      }
+      row += 2;
+    };
+    for (int j = 0; j < free_zeros; ++j) zero_rows(x(zero_col(j)), zero_col(j));
+    if (!middle_hump) zero_rows(1.0, -1);
+    for (int j = 0; j < free_humps; ++j) hump_rows(x(hump_col(j)), hump_col(j));
+    if (middle_hump) hump_rows(1.0, -1);
   }
 
   // Zero and hump frequencies (ratios) in ascending order, the pinned one included.
   void features(const Eigen::VectorXd& x, std::vector<double>& zeros,
                 std::vector<double>& hump_freqs) const {
-    zeros.assign(x.data() + 2 * n - 1, x.data() + 2 * n - 1 + free_zeros);
-    hump_freqs.assign(x.data() + 2 * n - 1 + free_zeros,
-                      x.data() + 2 * n - 1 + free_zeros + free_humps);
+    zeros.assign(x.data() + zero_col(0), x.data() + zero_col(0) + free_zeros);
+    hump_freqs.assign(x.data() + hump_col(0), x.data() + hump_col(0) + free_humps);
     (humps % 2 == 1 ? hump_freqs : zeros).push_back(1.0);
     std::sort(zeros.begin(), zeros.end());
     std::sort(hump_freqs.begin(), hump_freqs.end());
-  }
-
-  Eigen::VectorXd residual(const Eigen::VectorXd& x) const {
-    Eigen::VectorXd f(unknowns());
-    int k = 0;
-    f(k++) = x.head(n).sum() - 1.0;
-    std::vector<double> zeros, hump_freqs;
-    features(x, zeros, hump_freqs);
-    Complex p, dp;
-    for (double r : zeros) {
-      vector_at(x, r, p, dp);
-      f(k++) = p.real();
-      f(k++) = p.imag();
-    }
-    for (double r : hump_freqs) {
-      vector_at(x, r, p, dp);
-      const double mag = std::abs(p);
-      f(k++) = mag - vtol;
-      f(k++) = mag > 0 ? (std::conj(p) * dp).real() / mag : 0.0;
-    }
-    return f;
   }
 };
 
@@ -191,35 +248,28 @@ bool plausible(const Problem& pr, const Eigen::VectorXd& x) {
 }
 
 bool newton(const Problem& pr, Eigen::VectorXd& x) {
-  const int u = pr.unknowns();
-  Eigen::VectorXd f = pr.residual(x);
+  Eigen::VectorXd f, ft;
+  Eigen::MatrixXd jac;
+  pr.residual(x, f, &jac);
   double norm = f.norm();
-  Eigen::MatrixXd jac(u, u);
   for (int iter = 0; iter < 60; ++iter) {
     if (f.lpNorm<Eigen::Infinity>() < 1e-14) return plausible(pr, x);
-    for (int j = 0; j < u; ++j) {
-      const double h = 1e-7 * std::max(1.0, std::abs(x(j)));
-      Eigen::VectorXd xp = x, xm = x;
-      xp(j) += h;
-      xm(j) -= h;
-      jac.col(j) = (pr.residual(xp) - pr.residual(xm)) / (2 * h);
-    }
-    const Eigen::VectorXd dx = jac.colPivHouseholderQr().solve(-f);
+    const Eigen::VectorXd dx = jac.partialPivLu().solve(-f);
     if (!dx.allFinite()) return false;
     double step = 1.0;
     bool improved = false;
     for (int ls = 0; ls < 30; ++ls, step *= 0.5) {
       const Eigen::VectorXd trial = x + step * dx;
-      const Eigen::VectorXd ft = pr.residual(trial);
+      pr.residual(trial, ft, nullptr);
       if (ft.allFinite() && ft.norm() < norm) {
         x = trial;
-        f = ft;
         norm = ft.norm();
         improved = true;
         break;
       }
     }
-    if (!improved) return f.lpNorm<Eigen::Infinity>() < 1e-12 && plausible(pr, x);
+    if (!improved) break;
+    pr.residual(x, f, &jac);
   }
   return f.lpNorm<Eigen::Infinity>() < 1e-12 && plausible(pr, x);
 }
