@@ -42,6 +42,7 @@ add_library(settle_core STATIC
   src/design.cpp
   src/design_ei.cpp
   src/design_si.cpp
+  src/pose_model.cpp
 )
 add_library(settle::core ALIAS settle_core)
 target_include_directories(settle_core PUBLIC
@@ -51,7 +52,7 @@ target_link_libraries(settle_core PUBLIC Eigen3::Eigen)
 settle_warnings(settle_core)
 
 # settle::io: CSV and JSON readers and writers.
-add_library(settle_io STATIC src/io.cpp)
+add_library(settle_io STATIC src/io.cpp src/io_pose_model.cpp)
 add_library(settle::io ALIAS settle_io)
 target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohmann_json)
 settle_warnings(settle_io)

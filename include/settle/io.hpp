@@ -5,10 +5,13 @@
 /// temporary file beside the target and renames it, so a failed run leaves no partial file.
 
 #include <filesystem>
+#include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "settle/pose_model.hpp"
 #include "settle/shaper.hpp"
 
 namespace settle {
@@ -57,5 +60,57 @@ std::string shaper_to_json(const Shaper& shaper, int indent = 2);
 
 /// Parses shaper_to_json()'s output back; throws InvalidData on a malformed document.
 Shaper shaper_from_json(std::string_view text, std::string_view source);
+
+// ---- Pose model: calibration dataset CSV and model file (docs/pose_model.md) ----
+
+/// Columns of the calibration dataset CSV, in order: q1_rad … q6_rad, payload_kg,
+/// frequency_hz, damping_ratio, frequency_std_hz, damping_std, quality, identified (1 for an
+/// identified stop, 0 for a failed one, whose mode columns hold 0).
+const std::vector<std::string>& calibration_dataset_columns();
+
+/// Formats a dataset as CSV with calibration_dataset_columns(), one row per sample.
+std::string format_calibration_dataset(const CalibrationDataset& dataset);
+
+/// Parses a dataset CSV. Every column but `identified` is required (a missing one is named;
+/// without `identified` every row is identified); extra columns are ignored. Throws
+/// InvalidData naming `source` and the 1-based line for a NaN or text, an `identified` value
+/// other than 0 or 1, or a sample sample_problem() rejects.
+CalibrationDataset parse_calibration_dataset(std::string_view text, std::string source);
+
+/// Reads a dataset CSV file; throws IoError if it cannot be read.
+CalibrationDataset read_calibration_dataset(const std::filesystem::path& path);
+
+/// A model file's content: the model and, when it was cross-validated, the summary.
+struct PoseModelFile {
+  /// The model (never null after a successful read).
+  std::unique_ptr<PoseModel> model;
+  /// The cross-validation of the fit that produced the model, if one was run.
+  std::optional<CrossValidationSummary> cross_validation;
+};
+
+/// The model file (JSON): {"kind", "version", "settle_version", "training": {"samples",
+/// "failed_samples", "inputs": [{"name", "min", "max", "varied"}], "frequency_hz": {"min",
+/// "max"}, "damping_ratio": {"min", "max"}}, "cross_validation": null | {"folds", "seed",
+/// "samples", "extrapolated", "frequency": {"median_relative_error", "p95_relative_error",
+/// "mean_relative_error", "max_relative_error", "within_2std"},
+/// "damping": {…}}, "<kind>": {model-specific}}. Supported kinds: "quadratic". Throws
+/// InvalidArgument for a model kind this build cannot write or an inconsistent model.
+std::string pose_model_to_json(const PoseModel& model,
+                               const std::optional<CrossValidationSummary>& cross_validation,
+                               int indent = 2);
+
+/// Parses pose_model_to_json()'s output. Throws InvalidData naming `source` for malformed
+/// JSON, a missing or mistyped field, a kind this build does not know ("model kind 'x' is not
+/// supported (known: quadratic)"), a version other than the kind's current one, or an
+/// inconsistent model (QuadraticPoseModel::validate()).
+PoseModelFile pose_model_from_json(std::string_view text, std::string_view source);
+
+/// Writes a model file atomically; throws IoError on failure.
+void write_pose_model(const std::filesystem::path& path, const PoseModel& model,
+                      const std::optional<CrossValidationSummary>& cross_validation);
+
+/// Reads a model file; throws IoError if it cannot be read, InvalidData as
+/// pose_model_from_json().
+PoseModelFile read_pose_model(const std::filesystem::path& path);
 
 }  // namespace settle

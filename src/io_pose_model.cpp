@@ -1,0 +1,384 @@
+// Pose-model I/O: the calibration dataset CSV and the model file (JSON). Formats are described
+// in io.hpp and docs/pose_model.md.
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "settle/error.hpp"
+#include "settle/io.hpp"
+#include "settle/version.hpp"
+
+namespace settle {
+
+namespace {
+
+using ojson = nlohmann::ordered_json;
+
+constexpr const char* kIdentifiedColumn = "identified";
+
+// The 1-based file line of every data row, by the rule parse_csv() skips lines with (blank
+// after trimming, or starting with '#'); the first kept line is the header.
+std::vector<std::size_t> data_line_numbers(std::string_view text) {
+  std::vector<std::size_t> lines;
+  std::size_t number = 0;
+  std::size_t pos = 0;
+  bool header = false;
+  while (pos <= text.size()) {
+    const std::size_t end = text.find('\n', pos);
+    std::string_view line = text.substr(pos, end == std::string_view::npos ? end : end - pos);
+    pos = end == std::string_view::npos ? text.size() + 1 : end + 1;
+    ++number;
+    while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+    while (!line.empty() && (line.back() == ' ' || line.back() == '\t' || line.back() == '\r')) {
+      line.remove_suffix(1);
+    }
+    if (line.empty() || line.front() == '#') continue;
+    if (!header) {
+      header = true;
+      continue;
+    }
+    lines.push_back(number);
+  }
+  return lines;
+}
+
+ojson range_json(const InputRange& r) {
+  return {{"min", r.min}, {"max", r.max}};
+}
+
+ojson stats_json(const ErrorStatistics& s) {
+  return {{"median_relative_error", s.median},
+          {"p95_relative_error", s.p95},
+          {"mean_relative_error", s.mean},
+          {"max_relative_error", s.max},
+          {"within_2std", s.within_2std}};
+}
+
+ojson training_json(const TrainingRange& t) {
+  ojson inputs = ojson::array();
+  for (std::size_t j = 0; j < kPoseInputCount; ++j) {
+    inputs.push_back({{"name", std::string(pose_input_names()[j])},
+                      {"min", t.inputs[j].min},
+                      {"max", t.inputs[j].max},
+                      {"varied", t.inputs[j].varied}});
+  }
+  return {{"samples", t.samples},
+          {"failed_samples", t.failed_samples},
+          {"inputs", inputs},
+          {"frequency_hz", range_json(t.frequency_hz)},
+          {"damping_ratio", range_json(t.damping_ratio)}};
+}
+
+ojson cross_validation_json(const std::optional<CrossValidationSummary>& cv) {
+  if (!cv) return nullptr;
+  return {{"folds", cv->folds},
+          {"seed", cv->seed},
+          {"samples", cv->errors.samples},
+          {"extrapolated", cv->errors.extrapolated},
+          {"frequency", stats_json(cv->errors.frequency)},
+          {"damping", stats_json(cv->errors.damping)}};
+}
+
+ojson output_json(const QuadraticOutputFit& fit, std::size_t rank) {
+  ojson gram = ojson::array();
+  for (std::size_t i = 0; i < rank; ++i) {
+    ojson row = ojson::array();
+    for (std::size_t k = 0; k < rank; ++k) row.push_back(fit.inverse_gram[i * rank + k]);
+    gram.push_back(row);
+  }
+  return {{"transform", std::string(to_string(fit.transform))},
+          {"weighted", fit.weighted},
+          {"coefficients", fit.coefficients},
+          {"residual_variance", fit.residual_variance},
+          {"residual_dof", fit.residual_dof},
+          {"condition_number", fit.condition_number},
+          {"inverse_gram", gram}};
+}
+
+ojson quadratic_json(const QuadraticPoseModel& m) {
+  return {{"terms", quadratic_term_names()},
+          {"unidentifiable_terms", m.unidentifiable_terms()},
+          {"rank", m.rank()},
+          {"rank_tolerance", m.rank_tolerance},
+          {"standardisation", {{"center", m.center}, {"scale", m.scale}}},
+          {"frequency", output_json(m.frequency, m.rank())},
+          {"damping", output_json(m.damping, m.rank())}};
+}
+
+// ---- reading ----
+
+using json = nlohmann::json;
+
+std::size_t count_field(const json& j, const char* key) {
+  const json& v = j.at(key);
+  if (!v.is_number_unsigned()) {
+    throw InvalidData(std::string("field '") + key + "' must be a non-negative integer, not " +
+                      v.dump());
+  }
+  return v.get<std::size_t>();
+}
+
+InputRange range_from(const json& j) {
+  InputRange r{j.at("min").get<double>(), j.at("max").get<double>(), false};
+  r.varied = r.max > r.min;  // as TrainingRange::of() sets it for the outputs
+  return r;
+}
+
+TrainingRange training_from(const json& j) {
+  TrainingRange t;
+  t.samples = count_field(j, "samples");
+  t.failed_samples = count_field(j, "failed_samples");
+  const json& inputs = j.at("inputs");
+  if (!inputs.is_array() || inputs.size() != kPoseInputCount) {
+    throw InvalidData("training 'inputs' must be an array of " + std::to_string(kPoseInputCount) +
+                      " ranges");
+  }
+  for (std::size_t k = 0; k < kPoseInputCount; ++k) {
+    const json& in = inputs[k];
+    const auto name = in.at("name").get<std::string>();
+    if (name != pose_input_names()[k]) {
+      throw InvalidData("training input " + std::to_string(k) + " is '" + name + "', expected '" +
+                        std::string(pose_input_names()[k]) + "'");
+    }
+    t.inputs[k] = {in.at("min").get<double>(), in.at("max").get<double>(),
+                   in.at("varied").get<bool>()};
+  }
+  t.frequency_hz = range_from(j.at("frequency_hz"));
+  t.damping_ratio = range_from(j.at("damping_ratio"));
+  return t;
+}
+
+ErrorStatistics stats_from(const json& j) {
+  return {j.at("median_relative_error").get<double>(), j.at("p95_relative_error").get<double>(),
+          j.at("mean_relative_error").get<double>(), j.at("max_relative_error").get<double>(),
+          j.at("within_2std").get<double>()};
+}
+
+std::optional<CrossValidationSummary> cross_validation_from(const json& j) {
+  if (j.is_null()) return std::nullopt;
+  CrossValidationSummary cv;
+  cv.folds = count_field(j, "folds");
+  cv.seed = j.at("seed").get<std::uint64_t>();
+  cv.errors.samples = count_field(j, "samples");
+  cv.errors.extrapolated = count_field(j, "extrapolated");
+  cv.errors.frequency = stats_from(j.at("frequency"));
+  cv.errors.damping = stats_from(j.at("damping"));
+  return cv;
+}
+
+template <std::size_t N>
+std::array<double, N> fixed_array(const json& j, const char* what) {
+  if (!j.is_array() || j.size() != N) {
+    throw InvalidData(std::string(what) + " must be an array of " + std::to_string(N) + " numbers");
+  }
+  std::array<double, N> a{};
+  for (std::size_t i = 0; i < N; ++i) a[i] = j[i].get<double>();
+  return a;
+}
+
+QuadraticOutputFit output_from(const json& j, std::size_t rank, const char* which) {
+  QuadraticOutputFit fit;
+  try {
+    fit.transform = parse_target_transform(j.at("transform").get<std::string>());
+  } catch (const InvalidArgument& e) {
+    throw InvalidData(std::string(which) + ": " + e.what());
+  }
+  fit.weighted = j.at("weighted").get<bool>();
+  fit.coefficients = fixed_array<kQuadraticTermCount>(
+      j.at("coefficients"), (std::string(which) + " coefficients").c_str());
+  fit.residual_variance = j.at("residual_variance").get<double>();
+  fit.residual_dof = count_field(j, "residual_dof");
+  fit.condition_number = j.at("condition_number").get<double>();
+  const json& gram = j.at("inverse_gram");
+  if (!gram.is_array() || gram.size() != rank) {
+    throw InvalidData(std::string(which) + " inverse_gram must have " + std::to_string(rank) +
+                      " rows (the rank)");
+  }
+  for (const json& row : gram) {
+    if (!row.is_array() || row.size() != rank) {
+      throw InvalidData(std::string(which) + " inverse_gram rows must have " +
+                        std::to_string(rank) + " entries (the rank)");
+    }
+    for (const json& v : row) fit.inverse_gram.push_back(v.get<double>());
+  }
+  return fit;
+}
+
+std::unique_ptr<QuadraticPoseModel> quadratic_from(const json& root) {
+  auto m = std::make_unique<QuadraticPoseModel>();
+  m->training = training_from(root.at("training"));
+  const json& q = root.at("quadratic");
+  const auto terms = q.at("terms").get<std::vector<std::string>>();
+  const auto& expected = quadratic_term_names();
+  if (terms.size() != kQuadraticTermCount ||
+      !std::equal(terms.begin(), terms.end(), expected.begin())) {
+    throw InvalidData("the quadratic terms are not the 36 terms of eq. 15 in settle's order");
+  }
+  m->identifiable.fill(true);
+  for (const auto& name : q.at("unidentifiable_terms").get<std::vector<std::string>>()) {
+    const auto it = std::find(expected.begin(), expected.end(), name);
+    if (it == expected.end()) throw InvalidData("unknown unidentifiable term '" + name + "'");
+    m->identifiable[static_cast<std::size_t>(it - expected.begin())] = false;
+  }
+  const std::size_t rank = m->rank();
+  if (count_field(q, "rank") != rank) {
+    throw InvalidData("rank " + q.at("rank").dump() + " does not match the " +
+                      std::to_string(rank) + " identifiable terms");
+  }
+  m->rank_tolerance = q.at("rank_tolerance").get<double>();
+  const json& st = q.at("standardisation");
+  m->center = fixed_array<kPoseInputCount>(st.at("center"), "standardisation center");
+  m->scale = fixed_array<kPoseInputCount>(st.at("scale"), "standardisation scale");
+  m->frequency = output_from(q.at("frequency"), rank, "frequency");
+  m->damping = output_from(q.at("damping"), rank, "damping");
+  m->validate();
+  return m;
+}
+
+}  // namespace
+
+const std::vector<std::string>& calibration_dataset_columns() {
+  static const std::vector<std::string> columns = [] {
+    std::vector<std::string> c;
+    for (auto name : pose_input_names()) c.emplace_back(name);
+    for (const char* name : {"frequency_hz", "damping_ratio", "frequency_std_hz", "damping_std",
+                             "quality", kIdentifiedColumn}) {
+      c.emplace_back(name);
+    }
+    return c;
+  }();
+  return columns;
+}
+
+std::string format_calibration_dataset(const CalibrationDataset& dataset) {
+  const auto& columns = calibration_dataset_columns();
+  std::vector<std::vector<double>> data(columns.size());
+  for (const CalibrationSample& s : dataset.samples) {
+    const PoseInputs x = s.inputs();
+    std::size_t c = 0;
+    for (double v : x) data[c++].push_back(v);
+    for (double v : {s.frequency_hz, s.damping_ratio, s.frequency_std_hz, s.damping_std, s.quality,
+                     s.status == SampleStatus::identified ? 1.0 : 0.0}) {
+      data[c++].push_back(v);
+    }
+  }
+  return format_csv(columns, data);
+}
+
+CalibrationDataset parse_calibration_dataset(std::string_view text, std::string source) {
+  const CsvTable table = parse_csv(text, source);
+  const auto& columns = calibration_dataset_columns();
+  std::string missing;
+  for (const auto& c : columns) {
+    if (c != kIdentifiedColumn && !table.has(c)) missing += (missing.empty() ? "" : ", ") + c;
+  }
+  if (!missing.empty()) {
+    std::string needed;
+    for (const auto& c : columns) needed += (needed.empty() ? "" : ", ") + c;
+    throw InvalidData(source + ": missing column(s) " + missing + " (a calibration dataset has " +
+                      needed + ")");
+  }
+  std::vector<const std::vector<double>*> col;
+  for (const auto& c : columns) col.push_back(table.has(c) ? &table.column(c) : nullptr);
+  const std::vector<std::size_t> lines = data_line_numbers(text);
+  CalibrationDataset dataset;
+  dataset.samples.reserve(table.rows());
+  for (std::size_t r = 0; r < table.rows(); ++r) {
+    const std::string where = source + " line " + std::to_string(r < lines.size() ? lines[r] : 0);
+    CalibrationSample s;
+    for (std::size_t j = 0; j < kPoseJointCount; ++j) s.pose_rad[j] = (*col[j])[r];
+    s.payload_kg = (*col[6])[r];
+    s.frequency_hz = (*col[7])[r];
+    s.damping_ratio = (*col[8])[r];
+    s.frequency_std_hz = (*col[9])[r];
+    s.damping_std = (*col[10])[r];
+    s.quality = (*col[11])[r];
+    if (col[12]) {
+      const double flag = (*col[12])[r];
+      if (flag != 0.0 && flag != 1.0) {
+        throw InvalidData(where + ", column 'identified': " + format_number(flag) +
+                          " must be 1 (identified) or 0 (failed)");
+      }
+      s.status = flag == 1.0 ? SampleStatus::identified : SampleStatus::failed;
+    }
+    if (auto problem = sample_problem(s)) throw InvalidData(where + ": " + *problem);
+    dataset.samples.push_back(s);
+  }
+  return dataset;
+}
+
+CalibrationDataset read_calibration_dataset(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError("cannot open '" + path.string() + "' for reading");
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) throw IoError("cannot read '" + path.string() + "'");
+  return parse_calibration_dataset(buffer.str(), path.string());
+}
+
+std::string pose_model_to_json(const PoseModel& model,
+                               const std::optional<CrossValidationSummary>& cross_validation,
+                               int indent) {
+  ojson j;
+  j["kind"] = std::string(model.kind());
+  // A new model kind adds its branch here and in pose_model_from_json().
+  if (const auto* q = dynamic_cast<const QuadraticPoseModel*>(&model)) {
+    q->validate();
+    j["version"] = QuadraticPoseModel::kFormatVersion;
+    j["settle_version"] = kVersion;
+    j["training"] = training_json(q->training);
+    j["cross_validation"] = cross_validation_json(cross_validation);
+    j["quadratic"] = quadratic_json(*q);
+  } else {
+    throw InvalidArgument("cannot write a pose model of kind '" + std::string(model.kind()) +
+                          "' (known: quadratic)");
+  }
+  return j.dump(indent);
+}
+
+PoseModelFile pose_model_from_json(std::string_view text, std::string_view source) {
+  const std::string src(source);
+  try {
+    const json root = json::parse(text);
+    if (!root.is_object()) throw InvalidData("not a JSON object");
+    const auto kind = root.at("kind").get<std::string>();
+    const json& version = root.at("version");
+    PoseModelFile file;
+    if (kind == "quadratic") {
+      if (!version.is_number_integer() ||
+          version.get<long long>() != QuadraticPoseModel::kFormatVersion) {
+        throw InvalidData("quadratic model version " + version.dump() +
+                          " is not supported (this settle reads version " +
+                          std::to_string(QuadraticPoseModel::kFormatVersion) + ")");
+      }
+      file.model = quadratic_from(root);
+    } else {
+      throw InvalidData("model kind '" + kind + "' is not supported (known: quadratic)");
+    }
+    file.cross_validation = cross_validation_from(root.at("cross_validation"));
+    return file;
+  } catch (const nlohmann::json::exception& e) {
+    throw InvalidData(src + ": not a settle pose model file: " + e.what());
+  } catch (const InvalidData& e) {
+    throw InvalidData(src + ": " + e.what());
+  } catch (const InvalidArgument& e) {
+    throw InvalidData(src + ": " + e.what());
+  }
+}
+
+void write_pose_model(const std::filesystem::path& path, const PoseModel& model,
+                      const std::optional<CrossValidationSummary>& cross_validation) {
+  write_file_atomic(path, pose_model_to_json(model, cross_validation) + "\n");
+}
+
+PoseModelFile read_pose_model(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError("cannot open '" + path.string() + "' for reading");
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) throw IoError("cannot read '" + path.string() + "'");
+  return pose_model_from_json(buffer.str(), path.string());
+}
+
+}  // namespace settle
