@@ -1,6 +1,7 @@
 // Pose-model I/O: the calibration dataset CSV and the model file (JSON). Formats are described
 // in io.hpp and docs/pose_model.md.
 
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -379,6 +380,33 @@ PoseModelFile read_pose_model(const std::filesystem::path& path) {
   buffer << in.rdbuf();
   if (in.bad()) throw IoError("cannot read '" + path.string() + "'");
   return pose_model_from_json(buffer.str(), path.string());
+}
+
+std::string mode_prediction_to_json(const ModePrediction& p, int indent) {
+  ojson j{{"frequency_hz", p.frequency_hz},         {"damping_ratio", p.damping_ratio},
+          {"frequency_std_hz", p.frequency_std_hz}, {"damping_std", p.damping_std},
+          {"extrapolated", p.extrapolated},         {"clamped", p.clamped}};
+  return j.dump(indent);
+}
+
+std::string pose_model_summary_to_json(const PoseModel& model,
+                                       const std::optional<CrossValidationSummary>& cv,
+                                       int indent) {
+  ojson j;
+  j["kind"] = std::string(model.kind());
+  j["training"] = training_json(model.training_range());
+  j["cross_validation"] = cross_validation_json(cv);
+  if (const auto* q = dynamic_cast<const QuadraticPoseModel*>(&model)) {
+    j["quadratic"] = {{"rank", q->rank()},
+                      {"unidentifiable_terms", q->unidentifiable_terms()},
+                      {"frequency_transform", std::string(to_string(q->frequency.transform))},
+                      {"damping_transform", std::string(to_string(q->damping.transform))},
+                      {"weighted", q->frequency.weighted},
+                      {"frequency_residual_std", std::sqrt(q->frequency.residual_variance)},
+                      {"damping_residual_std", std::sqrt(q->damping.residual_variance)},
+                      {"condition_number", q->frequency.condition_number}};
+  }
+  return j.dump(indent);
 }
 
 }  // namespace settle

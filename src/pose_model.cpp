@@ -510,11 +510,11 @@ double QuadraticPoseModel::transformed_value(PoseOutput output, const PoseInputs
 double QuadraticPoseModel::leverage(PoseOutput output, const PoseInputs& x) const {
   const QuadraticOutputFit& fit = output == PoseOutput::frequency ? frequency : damping;
   const auto phi = quadratic_features(standardise(x));
-  std::vector<double> kept;
+  std::array<double, kQuadraticTermCount> kept{};
+  std::size_t r = 0;
   for (std::size_t t = 0; t < kQuadraticTermCount; ++t) {
-    if (identifiable[t]) kept.push_back(phi[t]);
+    if (identifiable[t]) kept[r++] = phi[t];
   }
-  const std::size_t r = kept.size();
   double h = 0.0;
   for (std::size_t i = 0; i < r; ++i) {
     double row = 0.0;

@@ -3,6 +3,8 @@ add_executable(settle_cli
   cli.cpp
   cmd_design.cpp
   svg_plot.cpp
+  cmd_fit.cpp
+  cmd_predict.cpp
 )
 set_target_properties(settle_cli PROPERTIES OUTPUT_NAME settle RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_link_libraries(settle_cli PRIVATE settle::core settle::io CLI11::CLI11)

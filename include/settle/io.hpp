@@ -113,4 +113,16 @@ void write_pose_model(const std::filesystem::path& path, const PoseModel& model,
 /// pose_model_from_json().
 PoseModelFile read_pose_model(const std::filesystem::path& path);
 
+/// The JSON form of a prediction, the `settle predict` contract: {"frequency_hz",
+/// "damping_ratio", "frequency_std_hz", "damping_std", "extrapolated", "clamped"}.
+std::string mode_prediction_to_json(const ModePrediction& prediction, int indent = 2);
+
+/// A model file without its coefficients, for `settle fit --format json`: {"kind",
+/// "training", "cross_validation", "<kind>": {kind-specific summary; quadratic: "rank",
+/// "unidentifiable_terms", "frequency_transform", "damping_transform", "weighted",
+/// "frequency_residual_std", "damping_residual_std", "condition_number"}}.
+std::string pose_model_summary_to_json(const PoseModel& model,
+                                       const std::optional<CrossValidationSummary>& cv,
+                                       int indent = 2);
+
 }  // namespace settle
