@@ -312,8 +312,8 @@ TEST(QuadraticFit, WeightingByStd) {
   for (std::size_t t = 0; t < kQuadraticTermCount; ++t) {
     EXPECT_NEAR(a[t], b[t], 1e-9 * std::max(1.0, std::abs(a[t])));
   }
-  // Unequal stds: weighting by 1/σ² beats equal weights (Gauss–Markov); here the expected
-  // gain in coefficient error is about ×7.
+  // Unequal stds: weighting by 1/σ² beats equal weights (Gauss–Markov); the expected gain in
+  // error is √(mean σ² · mean 1/σ²) = √(8.02 · 12.5) ≈ 10.
   auto rms_error = [&](const QuadraticFitOptions& o) {
     const QuadraticPoseModel m = fit_quadratic(mixed, o);
     double sum = 0.0;
