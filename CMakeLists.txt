@@ -19,14 +19,6 @@ option(SETTLE_SANITIZE "Build with address and undefined-behaviour sanitizers" O
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
-# COIN-OR CLP (coinor-libclp-dev, EPL-2.0): the LP solver of the SI shaper. It ships no CMake
-# config; its headers sit in coin/ and the shared library carries its own dependencies.
-find_path(CLP_INCLUDE_DIR ClpSimplex.hpp PATH_SUFFIXES coin REQUIRED)
-find_library(CLP_LIBRARY Clp REQUIRED)
-find_library(COINUTILS_LIBRARY CoinUtils REQUIRED)
-add_library(settle_clp INTERFACE IMPORTED)
-target_include_directories(settle_clp SYSTEM INTERFACE ${CLP_INCLUDE_DIR})
-target_link_libraries(settle_clp INTERFACE ${CLP_LIBRARY} ${COINUTILS_LIBRARY})
 
 # Warnings are errors on our own targets only, never on the dependencies' headers.
 function(settle_warnings target)
@@ -56,7 +48,7 @@ add_library(settle::core ALIAS settle_core)
 target_include_directories(settle_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>)
-target_link_libraries(settle_core PUBLIC Eigen3::Eigen PRIVATE settle_clp)
+target_link_libraries(settle_core PUBLIC Eigen3::Eigen)
 settle_warnings(settle_core)
 
 # settle::io: CSV and JSON readers and writers.

@@ -18,10 +18,10 @@
 // the same residual), so bisection on N gives the shortest grid shaper; at that length the
 // cuts continue until the bounds meet, which returns the most robust of the shortest shapers.
 //
-// LP solver: COIN-OR CLP (EPL-2.0, Debian coinor-libclp-dev), a well-kept dual simplex that
-// warm-starts after rows are added. See docs/shapers.md for the measurements behind the choice.
+// LP solver: our own dense dual simplex (DenseLp below). COIN-OR CLP (EPL-2.0, Debian
+// coinor-libclp-dev) was built and measured in its place: same shapers, but 3-30x slower on
+// these small dense LPs (its per-solve set-up dominates), see docs/shapers.md.
 
-#include <ClpSimplex.hpp>
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -201,88 +201,13 @@ double scan(const Train& train, const std::vector<SiBand>& bands, double duratio
   return worst;
 }
 
-// The LP of one grid: columns A_0…A_N and t, row 0 is ΣA = 1, every further row a cut.
-class CutLp {
- public:
-  CutLp(double h_s, int n) : h_s_(h_s), n_(n) {
-    model_.setLogLevel(0);
-    model_.scaling(0);
-    // Tighter than CLP's 1e-7 so the LP's bound is good to ~1e-9, far inside kAccept·vtol.
-    model_.setPrimalTolerance(1e-10);
-    model_.setDualTolerance(1e-10);
-    const int cols = n + 2;
-    std::vector<CoinBigIndex> start(static_cast<std::size_t>(cols) + 1);
-    std::vector<int> index;
-    std::vector<double> value;
-    for (int c = 0; c < cols; ++c) {
-      start[static_cast<std::size_t>(c)] = static_cast<CoinBigIndex>(index.size());
-      if (c <= n) {
-        index.push_back(0);
-        value.push_back(1.0);
-      }
-    }
-    start.back() = static_cast<CoinBigIndex>(index.size());
-    std::vector<double> col_lo(static_cast<std::size_t>(cols), 0.0);
-    std::vector<double> col_hi(static_cast<std::size_t>(cols), COIN_DBL_MAX);
-    std::vector<double> obj(static_cast<std::size_t>(cols), 0.0);
-    obj.back() = 1.0;
-    const double one = 1.0;
-    model_.loadProblem(cols, 1, start.data(), index.data(), value.data(), col_lo.data(),
-                       col_hi.data(), obj.data(), &one, &one);
-  }
-
-  void add(const std::vector<Cut>& cuts, std::size_t from) {
-    const std::size_t count = cuts.size() - from;
-    if (count == 0) return;
-    const int cols = n_ + 2;
-    std::vector<CoinBigIndex> starts(count + 1);
-    std::vector<int> columns(count * static_cast<std::size_t>(cols));
-    std::vector<double> elements(columns.size());
-    std::vector<double> lo(count, -COIN_DBL_MAX), hi(count, 0.0);
-    for (std::size_t r = 0; r < count; ++r) {
-      const Cut& cut = cuts[from + r];
-      const double w = kTwoPi * cut.frequency_hz;
-      const double sigma = cut.damping_ratio * w;
-      const double wd = w * std::sqrt(1.0 - cut.damping_ratio * cut.damping_ratio);
-      // e^{−iθ}·e^{(σ + iω_d)(k − N)h} by recurrence from k = N down.
-      const Complex step = std::exp(Complex(-sigma * h_s_, -wd * h_s_));
-      Complex c = std::exp(Complex(0.0, -cut.theta));
-      const std::size_t base = r * static_cast<std::size_t>(cols);
-      starts[r] = static_cast<CoinBigIndex>(base);
-      for (int k = n_; k >= 0; --k) {
-        columns[base + static_cast<std::size_t>(k)] = k;
-        elements[base + static_cast<std::size_t>(k)] = c.real();
-        c *= step;
-      }
-      columns[base + static_cast<std::size_t>(n_) + 1] = n_ + 1;
-      elements[base + static_cast<std::size_t>(n_) + 1] = -1.0;
-    }
-    starts[count] = static_cast<CoinBigIndex>(columns.size());
-    model_.addRows(static_cast<int>(count), lo.data(), hi.data(), starts.data(), columns.data(),
-                   elements.data());
-  }
-
-  // Solves from the current basis; returns false if CLP could not reach an optimum.
-  bool solve() {
-    model_.dual();
-    if (model_.status() != 0) model_.primal();
-    return model_.status() == 0;
-  }
-  [[nodiscard]] double bound() const { return model_.objectiveValue(); }
-  [[nodiscard]] const double* amplitudes() const { return model_.primalColumnSolution(); }
-
- private:
-  ClpSimplex model_;
-  double h_s_;
-  int n_;
-};
-
-// A dense dual simplex for the same LP, built for its shape: few rows (ΣA = 1 and tens of
-// cuts), up to a few thousand columns, every cut row dense. The basis inverse is kept
-// explicitly (m × m) and refactored every 50 pivots. Adding a cut keeps the basis dual
-// feasible (its slack enters the basis), so each re-solve continues from the last optimum.
-// The costs of A_1…A_N are perturbed by < 2e-11 to break the massive dual degeneracy of a
-// zero-cost simplex (anti-cycling); bound() subtracts the perturbation so it stays a bound.
+// The LP of one grid: columns A_0…A_N and t, row 0 is ΣA = 1, every further row a cut
+// Σ_k Re(e^{−iθ} e^{(σ+iω_d)(k−N)h}) A_k − t ≤ 0. A dense dual simplex built for its shape: few
+// rows (ΣA = 1 and tens of cuts), up to a few thousand columns, every cut row dense. The basis
+// inverse is kept explicitly (m × m) and refactored every 50 pivots. Adding a cut keeps the basis
+// dual feasible (its slack enters the basis), so each re-solve continues from the last optimum. The
+// costs of A_1…A_N are perturbed by < 2e-11 to break the massive dual degeneracy of a zero-cost
+// simplex (anti-cycling); bound() subtracts the perturbation so it stays a bound.
 class DenseLp {
  public:
   DenseLp(double h_s, int n) : h_s_(h_s), n_(n), cols_(n + 2) {
@@ -540,12 +465,6 @@ Train train_of(const std::vector<double>& amps, double h_s) {
   return t;
 }
 
-#ifdef SI_USE_CLP
-using Lp = CutLp;
-#else
-using Lp = DenseLp;
-#endif
-
 class Solver {
  public:
   explicit Solver(const SiSpec& spec) : spec_(spec) {
@@ -565,7 +484,7 @@ class Solver {
   // the min-max solution at that length.
   LengthResult solve(double h_s, int n, bool optimise) {
     LengthResult out;
-    Lp lp(h_s, n);
+    DenseLp lp(h_s, n);
     lp.add(cuts_, 0);
     const double duration = n * h_s;
     const double accept = spec_.vtol * (1.0 + kAccept);
@@ -575,7 +494,7 @@ class Solver {
       out.rounds = round + 1;
       if (!lp.solve()) {
         throw NoResult("si: the linear program at " + std::to_string(n) +
-                       " intervals could not be solved (CLP status)");
+                       " intervals could not be solved (simplex stalled)");
       }
       out.bound = lp.bound();
       if (out.bound > accept) return out;  // proven infeasible: a relaxation exceeds vtol
