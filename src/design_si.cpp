@@ -38,8 +38,9 @@ namespace {
 
 using Complex = std::complex<double>;
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
-// A shaper is accepted when its worst residual is within this relative margin of vtol.
-constexpr double kAccept = 1e-6;
+// A shaper is accepted when its worst residual is within this relative margin of vtol (ten
+// times tighter than the 1e-6 the tests allow, for maxima a scan might refine differently).
+constexpr double kAccept = 1e-7;
 // Intervals of the continuous-time grid: divisible by 2 and 3 so that the EI family's times
 // (multiples of τ/2 over τ, 1.5τ or 2τ) are on it.
 constexpr int kContinuousIntervals = 60;
@@ -283,6 +284,8 @@ class DenseLp {
   }
 
   [[nodiscard]] double bound() const { return x_.back() - 2.0 * kPerturbation; }
+  /// True when the slack of cut row r (0-based, row 0 = ΣA = 1 excluded) is nonbasic.
+  [[nodiscard]] bool binding(int r) const { return !slack_basic_[static_cast<std::size_t>(r)]; }
   [[nodiscard]] const double* amplitudes() const { return x_.data(); }
 
  private:
@@ -478,16 +481,41 @@ class Solver {
         }
       }
     }
+    seeds_ = cuts_.size();
+    last_active_.assign(cuts_.size(), 0);
   }
 
   // Decides whether N intervals of h seconds can meet the spec; with `optimise`, goes on to
-  // the min-max solution at that length.
+  // the min-max solution at that length (scanning twice as densely).
   LengthResult solve(double h_s, int n, bool optimise) {
-    LengthResult out;
+    ++probe_;
+    // The LP starts from the seeds and the cuts that were binding in the last two probes:
+    // lengths close to each other share their critical frequencies, and a cut not loaded
+    // is found again by the scan if it matters.
+    std::vector<Cut> loaded;
+    std::vector<std::size_t> origin;
+    for (std::size_t c = 0; c < cuts_.size(); ++c) {
+      if (c < seeds_ || last_active_[c] >= probe_ - 2) {
+        loaded.push_back(cuts_[c]);
+        origin.push_back(c);
+      }
+    }
     DenseLp lp(h_s, n);
-    lp.add(cuts_, 0);
+    lp.add(loaded, 0);
+    LengthResult out = run(lp, h_s, n, optimise, loaded, origin);
+    for (std::size_t r = 0; r < loaded.size(); ++r) {
+      if (lp.binding(static_cast<int>(r))) last_active_[origin[r]] = probe_;
+    }
+    return out;
+  }
+
+ private:
+  LengthResult run(DenseLp& lp, double h_s, int n, bool optimise, std::vector<Cut>& loaded,
+                   std::vector<std::size_t>& origin) {
+    LengthResult out;
     const double duration = n * h_s;
     const double accept = spec_.vtol * (1.0 + kAccept);
+    const int density = optimise ? 2 * kScanDensity : kScanDensity;
     std::vector<double> amps(static_cast<std::size_t>(n) + 1);
     std::vector<Peak> peaks;
     for (int round = 0; round < kMaxCutRounds; ++round) {
@@ -506,8 +534,7 @@ class Solver {
       }
       for (double& a : amps) a /= sum;
       const double floor = std::max(out.bound, 1e-3 * spec_.vtol) * (1.0 + 1e-9);
-      const double worst =
-          scan(train_of(amps, h_s), spec_.bands, duration, kScanDensity, floor, peaks);
+      const double worst = scan(train_of(amps, h_s), spec_.bands, duration, density, floor, peaks);
       if (worst < out.worst) {
         out.worst = worst;
         out.amplitudes = amps;
@@ -516,19 +543,25 @@ class Solver {
         out.feasible = true;
         if (!optimise || out.worst - out.bound <= 1e-4 * spec_.vtol) return out;
       }
-      const std::size_t from = cuts_.size();
+      const std::size_t from = loaded.size();
       for (const Peak& p : peaks) {
-        if (p.v > floor) cuts_.push_back({p.frequency_hz, p.damping_ratio, std::arg(p.p)});
+        if (p.v <= floor) continue;
+        cuts_.push_back({p.frequency_hz, p.damping_ratio, std::arg(p.p)});
+        last_active_.push_back(probe_);
+        loaded.push_back(cuts_.back());
+        origin.push_back(cuts_.size() - 1);
       }
-      if (cuts_.size() == from) return out;  // nothing left to cut: the bounds have met
-      lp.add(cuts_, from);
+      if (loaded.size() == from) return out;  // nothing left to cut: the bounds have met
+      lp.add(loaded, from);
     }
     return out;
   }
 
- private:
   const SiSpec& spec_;
-  std::vector<Cut> cuts_;
+  std::vector<Cut> cuts_;         // every cut found so far, seeds first
+  std::size_t seeds_ = 0;         // number of seed cuts
+  std::vector<int> last_active_;  // per cut: the last probe in which it was binding
+  int probe_ = 2;
 };
 
 void validate(const SiSpec& spec) {
@@ -583,7 +616,17 @@ double length_lower_bound(const SiSpec& spec) {
   return bound;
 }
 
-Shaper to_shaper(const SiSpec& spec, const std::vector<double>& amps, double h_s) {
+// The shaper of an LP solution, checked with the library's own residual_vibration(). The LP
+// measures V from the last sample N; residual_vibration() from the last nonzero impulse. If
+// the LP left A_N = 0 (possible with damping, where V from an earlier end is e^{σΔt} larger),
+// a share λ of amplitude moves to sample N: |P| ≤ (1 − λ)·worst + λ stays within vtol.
+Shaper to_shaper(const SiSpec& spec, std::vector<double> amps, double worst, double h_s) {
+  const double accept = spec.vtol * (1.0 + kAccept);
+  if (amps.back() <= 1e-9 && worst < accept) {
+    const double lambda = 0.5 * (accept - worst) / (1.0 - worst);
+    for (double& a : amps) a *= 1.0 - lambda;
+    amps.back() += lambda;
+  }
   std::vector<Impulse> impulses;
   double sum = 0.0;
   for (double a : amps) sum += a;
@@ -594,7 +637,23 @@ Shaper to_shaper(const SiSpec& spec, const std::vector<double>& amps, double h_s
   for (const SiBand& b : spec.bands) {
     modes.push_back({0.5 * (b.low_hz + b.high_hz), 0.5 * (b.damping_low + b.damping_high)});
   }
-  return make_shaper("si", std::move(modes), std::move(impulses), spec.sample_rate_hz);
+  Shaper shaper = make_shaper("si", std::move(modes), std::move(impulses), spec.sample_rate_hz);
+  Train train;
+  for (const Impulse& p : shaper.impulses) {
+    train.lag_s.push_back(p.time_s - shaper.duration_s());
+    train.amplitude.push_back(p.amplitude);
+  }
+  std::vector<Peak> peaks;
+  scan(train, spec.bands, shaper.duration_s(), 2 * kScanDensity, 0.9 * spec.vtol, peaks);
+  for (const Peak& p : peaks) {
+    const double v = residual_vibration(shaper, Mode{p.frequency_hz, p.damping_ratio});
+    if (v > spec.vtol * (1.0 + 1e-6)) {
+      throw NoResult("si: the designed shaper has V = " + format_number(v) + " at " +
+                     format_number(p.frequency_hz) + " Hz, ζ = " + format_number(p.damping_ratio) +
+                     ", above vtol " + format_number(spec.vtol) + " (internal error)");
+    }
+  }
+  return shaper;
 }
 
 [[noreturn]] void too_long(const SiSpec& spec, double max_s, const std::string& why) {
@@ -618,7 +677,20 @@ Shaper si(const SiSpec& spec) {
   // (regula falsi, bisecting when one side repeats), so a design takes a handful of LPs.
   const double h_grid = on_grid ? 1.0 / spec.sample_rate_hz : 0.0;
   const int m = kContinuousIntervals;
-  const double max_x = on_grid ? std::min<double>(kMaxSamples, std::floor(max_s / h_grid)) : max_s;
+  double highest = 0.0;
+  for (const SiBand& b : spec.bands) highest = std::max(highest, b.high_hz);
+  // Limits of the search, and why: on a grid, the sample budget; in continuous time the
+  // 60-interval grid must keep two points per period of the highest frequency (beyond that it
+  // aliases into the band, where V of a uniform grid returns to 1).
+  const double alias_s = m / (2.0 * highest);
+  const double max_x = on_grid ? std::min<double>(kMaxSamples, std::floor(max_s / h_grid))
+                               : std::min(max_s, alias_s);
+  const std::string limit =
+      on_grid ? (max_x == kMaxSamples ? std::to_string(kMaxSamples) + " samples"
+                                      : format_number(kMaxPeriods) + " periods of the lowest band")
+              : (max_x == alias_s
+                     ? std::to_string(m) + " intervals at two per period of the highest frequency"
+                     : format_number(kMaxPeriods) + " periods of the lowest band");
   Solver solver(spec);
   auto probe = [&](double x, bool optimise) {
     return on_grid ? solver.solve(h_grid, static_cast<int>(x), optimise)
@@ -651,10 +723,7 @@ Shaper si(const SiSpec& spec) {
   };
   while (true) {
     if (x > max_x) {
-      too_long(spec, on_grid ? max_x * h_grid : max_x,
-               on_grid && max_x == kMaxSamples
-                   ? std::to_string(kMaxSamples) + " samples"
-                   : format_number(kMaxPeriods) + " periods of the lowest band");
+      too_long(spec, on_grid ? max_x * h_grid : max_x, limit);
     }
     const LengthResult r = probe(x, false);
     const Probe p{x, estimate(r)};
@@ -690,7 +759,7 @@ Shaper si(const SiSpec& spec) {
     throw NoResult("si: the design at " + format_number(good.x) + (on_grid ? " samples" : " s") +
                    " did not verify (internal error)");
   }
-  return to_shaper(spec, best.amplitudes, on_grid ? h_grid : good.x / m);
+  return to_shaper(spec, best.amplitudes, best.worst, on_grid ? h_grid : good.x / m);
 }
 
 }  // namespace settle

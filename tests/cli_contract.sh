@@ -48,6 +48,17 @@ expect_in "$tmp/err" "Nyquist" "Nyquist message"
 expect_code 2 "no mode" -- design --shaper zv
 expect_code 2 "band for zv" -- design --shaper zv --frequency-hz 5 --band-hz 4:6
 
+expect_code 0 "si band and damping range" -- design --shaper si --band-hz 8:12 --damping 0.01:0.05 --sample-rate-hz 1000 --format json
+expect_in "$tmp/out" '"si"' "si name"
+expect_in "$tmp/out" '"impulses"' "si JSON impulses"
+expect_code 0 "si text" -- design --shaper si --band-hz 8:12 --damping 0.02
+expect_in "$tmp/out" "insensitivity width" "si text table"
+expect_code 2 "si reversed band" -- design --shaper si --band-hz 12:8
+expect_in "$tmp/err" "12..8 Hz" "si reversed band message"
+expect_code 2 "si reversed damping" -- design --shaper si --band-hz 8:12 --damping 0.05:0.01
+expect_code 2 "si band above Nyquist" -- design --shaper si --band-hz 8:20 --sample-rate-hz 33
+expect_code 4 "si infeasible" -- design --shaper si --band-hz 0.5:200 --vtol 0.001
+
 expect_code 0 "sensitivity" -- sensitivity --shaper zvd --frequency-hz 5 --damping 0.01 --from-hz 2 --to-hz 8 --points 7
 expect_in "$tmp/out" "frequency_hz,residual" "sensitivity header"
 [ "$(wc -l <"$tmp/out")" = 8 ] || { echo "FAIL: sensitivity row count"; fail=1; }

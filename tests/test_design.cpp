@@ -246,3 +246,201 @@ TEST(Design, RejectsBadInput) {
   EXPECT_THROW(zv(Mode{5.0, 0.01}, -1.0), InvalidArgument);
   EXPECT_THROW(discretize(zv(Mode{5.0, 0.01}), Mode{5.0, 0.01}, 0.0), InvalidArgument);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Specified insensitivity (SI)
+
+namespace {
+
+// Largest V of `s` over every band and damping of `spec`, checked independently of si()'s own
+// scan: a uniform grid of 400 points per 1/duration in frequency and 9 dampings per range.
+double worst_over(const Shaper& s, const SiSpec& spec) {
+  double worst = 0.0;
+  for (const SiBand& b : spec.bands) {
+    const int nf = 2000 + static_cast<int>(400 * (b.high_hz - b.low_hz) * s.duration_s());
+    const int nz = b.damping_high > b.damping_low ? 8 : 0;
+    for (int j = 0; j <= nz; ++j) {
+      const double z =
+          nz ? b.damping_low + (b.damping_high - b.damping_low) * j / nz : b.damping_low;
+      for (int i = 0; i <= nf; ++i) {
+        const double f = b.low_hz + (b.high_hz - b.low_hz) * i / nf;
+        worst = std::max(worst, residual_vibration(s, Mode{f, z}));
+      }
+    }
+  }
+  return worst;
+}
+
+SiSpec band_of(const Shaper& s, const Mode& m, double vtol, double rate) {
+  const InsensitivityBand b = insensitivity_band(s, m, vtol);
+  return SiSpec{{{b.low_hz, b.high_hz, m.damping_ratio, m.damping_ratio}}, vtol, rate};
+}
+
+}  // namespace
+
+// Over the undamped EI's own band the SI is the EI (Singhose, Seering & Singer 1996: the SI
+// for EI's insensitive range reduces to the EI): amplitudes (1+V)/4, (1−V)/2, (1+V)/4 at
+// 0, τ/2, τ. The LP may split the middle impulse over neighbouring grid points, so impulses
+// are grouped by time.
+TEST(DesignSi, UndampedOverEiBandIsTheEi) {
+  const Mode m{10.0, 0.0};
+  const SiSpec spec = band_of(ei(m, 0.05), m, 0.05, 0.0);
+  const Shaper s = si(spec);
+  EXPECT_NEAR(s.duration_s(), 0.1, 1e-4);
+  double a[3] = {0, 0, 0};
+  for (const Impulse& p : s.impulses)
+    a[std::clamp(static_cast<int>(std::lround(p.time_s / 0.05)), 0, 2)] += p.amplitude;
+  EXPECT_NEAR(a[0], 1.05 / 4, 2e-3);
+  EXPECT_NEAR(a[1], 0.95 / 2, 2e-3);
+  EXPECT_NEAR(a[2], 1.05 / 4, 2e-3);
+  EXPECT_LE(worst_over(s, spec), 0.05 * (1 + 1e-6));
+}
+
+// The acceptance: SI over a band as wide as EI's 5 % band is no longer than EI (one
+// interval of the 60-interval grid allowed in continuous time, one sample on 1 kHz), and over
+// f ± 35 % no longer than the 2-hump EI.
+TEST(DesignSi, NoLongerThanTheEiFamilyOverTheirBands) {
+  for (double zeta : {0.0, 0.02, 0.05}) {
+    const Mode m{8.0, zeta};
+    const Shaper e = ei(m, 0.05);
+    const Shaper s = si(band_of(e, m, 0.05, 0.0));
+    EXPECT_LE(s.duration_s(), e.duration_s() * (1 + 1.0 / 60)) << zeta;
+    const Shaper e1k = ei(m, 0.05, 1000.0);
+    const Shaper s1k = si(band_of(e, m, 0.05, 1000.0));
+    EXPECT_LE(s1k.duration_s(), e1k.duration_s() + 1e-3 + 1e-12) << zeta;
+    const SiSpec wide{{{0.65 * m.frequency_hz, 1.35 * m.frequency_hz, zeta, zeta}}, 0.05, 0.0};
+    const Shaper s2 = si(wide);
+    EXPECT_LE(s2.duration_s(), ei2(m, 0.05).duration_s()) << zeta;
+    EXPECT_LE(worst_over(s2, wide), 0.05 * (1 + 1e-6));
+  }
+}
+
+// Randomized: every SI result keeps V ≤ vtol over its bands and dampings, is positive, sums to
+// one and lies on its grid; a narrower band never needs a longer shaper.
+TEST(DesignSi, RandomSpecsMeetTheirTolerance) {
+  std::mt19937_64 rng(test::seed());
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double rates[] = {0.0, 33.0, 250.0, 1000.0};
+  for (int i = 0; i < 16; ++i) {
+    SiSpec spec;
+    spec.vtol = 0.02 + 0.08 * u(rng);
+    spec.sample_rate_hz = rates[i % 4];
+    const double fc = 3.0 + 7.0 * u(rng), half = 0.05 + 0.25 * u(rng);
+    const double z0 = 0.08 * u(rng), z1 = i % 2 ? z0 + 0.05 * u(rng) : z0;
+    spec.bands = {{fc * (1 - half), fc * (1 + half), z0, z1}};
+    if (spec.sample_rate_hz > 0 && spec.bands[0].high_hz >= 0.45 * spec.sample_rate_hz) continue;
+    const Shaper s = si(spec);
+    EXPECT_LE(worst_over(s, spec), spec.vtol * (1 + 1e-6)) << i;
+    EXPECT_TRUE(s.is_positive());
+    EXPECT_NO_THROW(s.validate());
+    EXPECT_EQ(s.sample_rate_hz, spec.sample_rate_hz);
+    EXPECT_EQ(s.name, "si");
+    SiSpec narrower = spec;
+    narrower.bands[0].low_hz += 0.3 * (fc - narrower.bands[0].low_hz);
+    const double slack = spec.sample_rate_hz > 0 ? 1e-12 : 2e-4 * s.duration_s();
+    EXPECT_LE(si(narrower).duration_s(), s.duration_s() + slack) << i;
+  }
+}
+
+TEST(DesignSi, ImpulsesLieOnTheCommandGrid) {
+  for (double rate : {33.0, 250.0, 1000.0}) {
+    const SiSpec spec{{{5.0, 7.0, 0.02, 0.02}}, 0.05, rate};
+    const Shaper s = si(spec);
+    EXPECT_NO_THROW(s.validate());
+    for (const Impulse& p : s.impulses) {
+      EXPECT_NEAR(p.time_s * rate, std::round(p.time_s * rate), 1e-9) << rate;
+    }
+    EXPECT_LE(worst_over(s, spec), 0.05 * (1 + 1e-6)) << rate;
+  }
+}
+
+// Two bands at once: one shaper covers both, and it is at least as long as the SI of either.
+TEST(DesignSi, MultiBandCoversEveryBand) {
+  const SiSpec both{{{4.0, 5.5, 0.02, 0.02}, {13.0, 17.0, 0.04, 0.04}}, 0.05, 500.0};
+  const Shaper s = si(both);
+  for (const SiBand& b : both.bands) {
+    const SiSpec one{{b}, both.vtol, both.sample_rate_hz};
+    EXPECT_LE(worst_over(s, one), 0.05 * (1 + 1e-6));
+    EXPECT_GE(s.duration_s(), si(one).duration_s() - 1e-12);
+  }
+  EXPECT_EQ(s.modes.size(), 2u);
+}
+
+// A damping range is covered at both ends; designing for the middle damping alone is not.
+TEST(DesignSi, DampingRangeCoversBothEnds) {
+  const SiSpec range{{{8.0, 12.0, 0.0, 0.15}}, 0.03, 1000.0};
+  const Shaper s = si(range);
+  for (double z : {0.0, 0.075, 0.15}) {
+    EXPECT_LE(worst_over(s, SiSpec{{{8.0, 12.0, z, z}}, 0.03, 1000.0}), 0.03 * (1 + 1e-6)) << z;
+  }
+  const Shaper mid = si(SiSpec{{{8.0, 12.0, 0.075, 0.075}}, 0.03, 1000.0});
+  EXPECT_GT(worst_over(mid, range), 0.03 * 1.01);
+}
+
+// On a 33 Hz grid the discretised EI reshapes its humps (V up to 7 % and 14 % inside EI's band
+// at 7 and 11 Hz); SI designed on the grid over the same band is shorter, or as long and more
+// robust.
+TEST(DesignSi, BeatsTheDiscretisedEiOnACoarseGrid) {
+  for (double f : {5.0, 7.0, 9.0, 11.0}) {
+    const Mode m{f, 0.01};
+    const SiSpec spec = band_of(ei(m, 0.05), m, 0.05, 33.0);
+    if (spec.bands[0].high_hz >= 16.5) continue;
+    const Shaper grid_ei = ei(m, 0.05, 33.0);
+    const Shaper s = si(spec);
+    const double v_ei = worst_over(grid_ei, spec), v_si = worst_over(s, spec);
+    EXPECT_LE(v_si, 0.05 * (1 + 1e-6)) << f;
+    if (v_ei > 0.05 * (1 + 1e-6)) continue;  // the grid EI misses the spec; SI meets it
+    EXPECT_TRUE(s.duration_s() < grid_ei.duration_s() - 1e-9 ||
+                (std::abs(s.duration_s() - grid_ei.duration_s()) < 1e-9 && v_si < v_ei))
+        << f;
+  }
+}
+
+TEST(DesignSi, DesignRequestBuildsTheSpec) {
+  DesignRequest r;
+  r.kind = ShaperKind::si;
+  r.modes = {{10.0, 0.03}};
+  r.band_hz = Range{8.0, 12.0};
+  r.damping_range = Range{0.01, 0.05};
+  r.sample_rate_hz = 1000.0;
+  const Shaper s = design(r);
+  EXPECT_EQ(s.name, "si");
+  EXPECT_EQ(s.modes, r.modes);
+  EXPECT_EQ(s, [&] {
+    Shaper direct = si(SiSpec{{{8.0, 12.0, 0.01, 0.05}}, 0.05, 1000.0});
+    direct.modes = r.modes;
+    return direct;
+  }());
+}
+
+TEST(DesignSi, RejectsBadSpecs) {
+  auto expect_message = [](const SiSpec& spec, const std::string& text) {
+    try {
+      si(spec);
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+    }
+  };
+  expect_message(SiSpec{{}, 0.05, 0.0}, "no frequency band");
+  expect_message(SiSpec{{{12.0, 8.0, 0.0, 0.0}}, 0.05, 0.0},
+                 "12..8 Hz must satisfy 0 < low < high");
+  expect_message(SiSpec{{{8.0, 8.0, 0.0, 0.0}}, 0.05, 0.0}, "0 < low < high");
+  expect_message(SiSpec{{{0.0, 8.0, 0.0, 0.0}}, 0.05, 0.0}, "0 < low < high");
+  expect_message(SiSpec{{{-1.0, 8.0, 0.0, 0.0}}, 0.05, 0.0}, "0 < low < high");
+  expect_message(SiSpec{{{NAN, 8.0, 0.0, 0.0}}, 0.05, 0.0}, "finite");
+  expect_message(SiSpec{{{8.0, INFINITY, 0.0, 0.0}}, 0.05, 0.0}, "finite");
+  expect_message(SiSpec{{{8.0, 12.0, -0.1, 0.0}}, 0.05, 0.0}, "damping range -0.1..0");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 1.0}}, 0.05, 0.0}, "0 ≤ low ≤ high < 1");
+  expect_message(SiSpec{{{8.0, 12.0, 0.05, 0.01}}, 0.05, 0.0}, "0 ≤ low ≤ high < 1");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, NAN}}, 0.05, 0.0}, "damping range");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 0.0, 0.0}, "tolerance 0 must be in (0, 1)");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 1.0, 0.0}, "must be in (0, 1)");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, NAN, 0.0}, "must be in (0, 1)");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 0.05, -5.0}, "sample rate -5 Hz");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 0.05, 20.0}, "Nyquist frequency 10 Hz");
+  expect_message(SiSpec{{{1.0, 2.0, 0.0, 0.0}, {8.0, 17.0, 0.0, 0.0}}, 0.05, 33.0}, "si band 1");
+  // Valid but beyond the search: 20 periods of the lowest frequency cannot hold V ≤ 0.1 %
+  // from 0.5 to 200 Hz.
+  EXPECT_THROW(si(SiSpec{{{0.5, 200.0, 0.0, 0.0}}, 0.001, 0.0}), NoResult);
+}
