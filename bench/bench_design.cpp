@@ -32,6 +32,35 @@ void BM_ei3(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(settle::ei3(kMode, 0.05));
 }
 
+// SI: the shortest positive shaper with V <= 5 % over the band (and damping range).
+void si_case(benchmark::State& state, const settle::SiSpec& spec) {
+  for (auto _ : state) benchmark::DoNotOptimize(settle::si(spec));
+}
+const settle::SiSpec kSi1khz{{{8.0, 12.0, 0.05, 0.05}}, 0.05, 1000.0};
+const settle::SiSpec kSi250hz{{{8.0, 12.0, 0.05, 0.05}}, 0.05, 250.0};
+const settle::SiSpec kSi33hz{{{8.0, 12.0, 0.05, 0.05}}, 0.05, 33.0};
+const settle::SiSpec kSiContinuous{{{8.0, 12.0, 0.05, 0.05}}, 0.05, 0.0};
+const settle::SiSpec kSiTwoBands{{{8.0, 12.0, 0.02, 0.02}, {25.0, 35.0, 0.03, 0.03}}, 0.05, 1000.0};
+const settle::SiSpec kSiDampingRange{{{8.0, 12.0, 0.01, 0.05}}, 0.05, 1000.0};
+void BM_si_1khz_pm20(benchmark::State& s) {
+  si_case(s, kSi1khz);
+}
+void BM_si_250hz_pm20(benchmark::State& s) {
+  si_case(s, kSi250hz);
+}
+void BM_si_33hz_pm20(benchmark::State& s) {
+  si_case(s, kSi33hz);
+}
+void BM_si_continuous_pm20(benchmark::State& s) {
+  si_case(s, kSiContinuous);
+}
+void BM_si_1khz_two_bands(benchmark::State& s) {
+  si_case(s, kSiTwoBands);
+}
+void BM_si_1khz_damping_range(benchmark::State& s) {
+  si_case(s, kSiDampingRange);
+}
+
 }  // namespace
 
 BENCHMARK(BM_zv);
@@ -42,4 +71,10 @@ BENCHMARK(BM_ei_fit);
 BENCHMARK(BM_ei);
 BENCHMARK(BM_ei2);
 BENCHMARK(BM_ei3);
+BENCHMARK(BM_si_1khz_pm20)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_si_250hz_pm20)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_si_33hz_pm20)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_si_continuous_pm20)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_si_1khz_two_bands)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_si_1khz_damping_range)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();
