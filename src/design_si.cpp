@@ -14,9 +14,10 @@
 // lower bound on the best worst-case V at that length (the cuts relax the true constraint), and
 // the scanned maximum of the current solution an upper bound, so a length is proven infeasible
 // when the lower bound exceeds vtol and proven feasible when the scan stays within
-// vtol·(1 + 1e-6). Feasibility is monotone in N (a shaper padded with a leading zero sample has
-// the same residual), so bisection on N gives the shortest grid shaper; at that length the
-// cuts continue until the bounds meet, which returns the most robust of the shortest shapers.
+// vtol·(1 + 1e-7). Feasibility is monotone in N (a shaper padded with a leading zero sample has
+// the same residual), so a bracketing search on N (regula falsi on log V, see si()) gives the
+// shortest grid shaper; at that length the cuts continue until the bounds meet, which returns
+// the most robust of the shortest shapers.
 //
 // LP solver: our own dense dual simplex (DenseLp below). COIN-OR CLP (EPL-2.0, Debian
 // coinor-libclp-dev) was built and measured in its place: same shapers, but 3-30x slower on
@@ -453,7 +454,7 @@ struct LengthResult {
   double worst = std::numeric_limits<double>::infinity();  // scanned max V of `amplitudes`
   double bound = 0.0;                                      // LP lower bound on the min-max V
   std::vector<double> amplitudes;                          // A_0…A_N
-  int rounds = 0;
+  int rounds = 0;                                          // LP solves spent on this length
 };
 
 Train train_of(const std::vector<double>& amps, double h_s) {
@@ -663,6 +664,17 @@ Shaper to_shaper(const SiSpec& spec, std::vector<double> amps, double worst, dou
 }
 
 }  // namespace
+
+std::string SiBand::to_string() const {
+  return "SiBand{" + format_number(low_hz) + ", " + format_number(high_hz) + ", " +
+         format_number(damping_low) + ", " + format_number(damping_high) + "}";
+}
+
+std::string SiSpec::to_string() const {
+  std::string s = "SiSpec{{";
+  for (std::size_t i = 0; i < bands.size(); ++i) s += (i ? ", " : "") + bands[i].to_string();
+  return s + "}, " + format_number(vtol) + ", " + format_number(sample_rate_hz) + "}";
+}
 
 Shaper si(const SiSpec& spec) {
   validate(spec);

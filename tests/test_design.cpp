@@ -413,6 +413,12 @@ TEST(DesignSi, DesignRequestBuildsTheSpec) {
   }());
 }
 
+TEST(DesignSi, SpecToStringReproducesTheValue) {
+  const SiSpec spec{{{8.0, 12.5, 0.01, 0.05}, {25.0, 35.0, 0.0, 0.0}}, 0.03, 1000.0};
+  EXPECT_EQ(spec.to_string(),
+            "SiSpec{{SiBand{8, 12.5, 0.01, 0.05}, SiBand{25, 35, 0, 0}}, 0.03, 1000}");
+}
+
 TEST(DesignSi, RejectsBadSpecs) {
   auto expect_message = [](const SiSpec& spec, const std::string& text) {
     try {

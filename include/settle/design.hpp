@@ -11,6 +11,7 @@
 /// mode at or above the rate's Nyquist frequency is refused.
 
 #include <optional>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -70,27 +71,45 @@ Shaper ei_curve_fit(const Mode& mode, double vtol = 0.05);
 /// One frequency band the SI shaper must cover, with the range of damping ratios it must hold
 /// for. low_hz < high_hz; 0 ≤ damping_low ≤ damping_high < 1.
 struct SiBand {
+  /// Lowest frequency of the band [Hz], > 0.
   double low_hz = 0.0;
+  /// Highest frequency of the band [Hz], > low_hz (below the Nyquist frequency on a grid).
   double high_hz = 0.0;
+  /// Lowest damping ratio to hold for, in [0, 1).
   double damping_low = 0.0;
+  /// Highest damping ratio to hold for, in [damping_low, 1).
   double damping_high = 0.0;
+
+  /// A C++ expression reproducing this value, e.g. `SiBand{8, 12, 0.01, 0.05}`.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const SiBand&, const SiBand&) = default;
 };
 
 /// Specified-insensitivity design: the shortest shaper with non-negative amplitudes whose
 /// residual V stays ≤ vtol for every frequency and damping of every band.
 struct SiSpec {
+  /// The bands to cover at once (one per mode for a multi-mode design), at least one.
   std::vector<SiBand> bands;
   /// Tolerated residual vibration, in (0, 1).
   double vtol = 0.05;
   /// Command rate [Hz]; 0 designs in continuous time.
   double sample_rate_hz = 0.0;
+
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const SiSpec&, const SiSpec&) = default;
 };
 
-/// The shortest shaper meeting `spec` (see SiSpec). On a sample grid the problem is a linear
-/// program per candidate length, bisected on the number of samples; in continuous time the
-/// length itself is bisected. Throws InvalidArgument on a bad spec.
+/// The shortest shaper meeting `spec` (see SiSpec); among the shortest, the one with the
+/// smallest worst-case V. On a sample grid the impulses are the rate's samples and the length
+/// is the fewest samples for which the linear program (cutting planes on |P| ≤ vtol, our own
+/// dense dual simplex) is feasible; in continuous time the impulses lie on 60 intervals of a
+/// length that is itself searched to 1e-4 relative. The result keeps V ≤ vtol·(1 + 1e-6) over
+/// every band and damping range (checked with residual_vibration() before it is returned); its
+/// modes are the bands' centres at their mid damping. Throws InvalidArgument on a bad spec
+/// (no band, low ≥ high, non-finite or ≤ 0 frequencies, damping outside [0, 1) or reversed,
+/// vtol outside (0, 1), a band at or above the rate's Nyquist frequency) and NoResult when no
+/// shaper within 20 periods of the lowest band frequency (4096 samples on a grid) meets it.
 Shaper si(const SiSpec& spec);
 
 /// Puts a continuous shaper designed for `mode` on the grid of `sample_rate_hz`: each impulse
