@@ -385,7 +385,7 @@ TEST(DesignSi, BeatsTheDiscretisedEiOnACoarseGrid) {
     const Mode m{f, 0.01};
     const SiSpec spec = band_of(ei(m, 0.05), m, 0.05, 33.0);
     if (spec.bands[0].high_hz >= 16.5) continue;
-    const Shaper grid_ei = ei(m, 0.05, 33.0);
+    const Shaper grid_ei = discretize(ei(m, 0.05), m, 33.0);  // the plain split
     const Shaper s = si(spec);
     const double v_ei = worst_over(grid_ei, spec), v_si = worst_over(s, spec);
     EXPECT_LE(v_si, 0.05 * (1 + 1e-6)) << f;
@@ -449,4 +449,29 @@ TEST(DesignSi, RejectsBadSpecs) {
   // Valid but beyond the search: 20 periods of the lowest frequency cannot hold V ≤ 0.1 %
   // from 0.5 to 200 Hz.
   EXPECT_THROW(si(SiSpec{{{0.5, 200.0, 0.0, 0.0}}, 0.001, 0.0}), NoResult);
+}
+
+// On a coarse grid the EI family falls back to SI over the continuous band (design.hpp): the
+// name stays, the band holds; on a fine grid the discretised shaper is kept as it is.
+TEST(DesignSi, CoarseGridEiFamilyKeepsItsBand) {
+  for (double f : {7.0, 11.0, 13.0}) {
+    const Mode m{f, 0.01};
+    for (int humps = 1; humps <= 2; ++humps) {
+      const Shaper continuous = ei_family(m, humps, 0.05);
+      const Shaper grid = ei_family(m, humps, 0.05, 33.0);
+      EXPECT_EQ(grid.name, continuous.name);
+      EXPECT_EQ(grid.modes, continuous.modes);
+      EXPECT_NO_THROW(grid.validate());
+      EXPECT_TRUE(grid.is_positive());
+      SiSpec spec = band_of(continuous, m, 0.05, 33.0);
+      spec.bands[0].high_hz = std::min(spec.bands[0].high_hz, 16.5 * (1 - 1e-3));
+      EXPECT_LE(worst_over(grid, spec), 0.05 * 1.01) << f << " humps " << humps;
+      // The plain split misses the band at these rates, which is why the fallback exists.
+      if (humps == 1 && f != 13.0) {
+        EXPECT_GT(worst_over(discretize(continuous, m, 33.0), spec), 0.05 * 1.01) << f;
+      }
+    }
+  }
+  const Mode m{7.0, 0.01};
+  EXPECT_EQ(ei(m, 0.05, 1000.0), discretize(ei(m, 0.05), m, 1000.0));
 }

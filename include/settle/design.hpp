@@ -55,6 +55,12 @@ Shaper mzv(const Mode& mode, double sample_rate_hz = 0.0);
 /// at humps + 1 frequencies, each hump equal to vtol with zero slope, the middle feature at f_n)
 /// are solved by Newton's method, seeded by the published curve fits (Singhose 1997) and
 /// continued in ζ from the undamped closed forms. Throws NoResult if the solve does not converge.
+/// With a sample rate the continuous shaper is discretised (see discretize()); when that grid
+/// shaper's V exceeds vtol·1.01 anywhere in the continuous design's insensitivity band (cut
+/// just below the Nyquist frequency), which happens below ~40 samples per period (checked
+/// below 50; measured overshoot 41 % at 6, 3.8 % at 20, 0.6 % at 50 samples per period),
+/// the result is instead si() over that band on the grid, keeping the name ("ei", "ei2",
+/// "ei3") and the mode: the band holds, but ei2's exact zero at f_n is then not kept.
 Shaper ei_family(const Mode& mode, int humps, double vtol = 0.05, double sample_rate_hz = 0.0);
 
 /// One-hump EI; see ei_family().
