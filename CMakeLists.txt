@@ -19,6 +19,7 @@ option(SETTLE_SANITIZE "Build with address and undefined-behaviour sanitizers" O
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
+include(cmake/mujoco.cmake)  # MuJoCo (libmujoco-dev): target settle::mujoco
 
 # Warnings are errors on our own targets only, never on the dependencies' headers.
 function(settle_warnings target)
@@ -55,6 +56,20 @@ add_library(settle_io STATIC src/io.cpp)
 add_library(settle::io ALIAS settle_io)
 target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohmann_json)
 settle_warnings(settle_io)
+
+# settle::robot: robot descriptions, kinematics, mass matrix, elastic modes (MuJoCo).
+add_library(settle_robot STATIC src/robot.cpp)
+add_library(settle::robot ALIAS settle_robot)
+target_link_libraries(settle_robot PUBLIC settle_core PRIVATE settle::mujoco nlohmann_json::nlohmann_json)
+# Robot descriptions are found at run time here unless $SETTLE_DATA_DIR says otherwise.
+target_compile_definitions(settle_robot PRIVATE SETTLE_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+settle_warnings(settle_robot)
+
+# settle::twin: the time-domain digital twin.
+add_library(settle_twin STATIC src/twin.cpp)
+add_library(settle::twin ALIAS settle_twin)
+target_link_libraries(settle_twin PUBLIC settle_robot PRIVATE settle::mujoco)
+settle_warnings(settle_twin)
 
 add_subdirectory(apps/settle)
 

@@ -1,0 +1,495 @@
+// settle::robot: descriptions, kinematics, mass matrix and modal analysis, checked against an
+// independent implementation of the CR16 chain written straight from NOTES §5 (URDF joint
+// origins, masses, centres of mass and inertias), against the paper's measured rig mode, and
+// against the robot's own equilibrium conditions.
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <random>
+
+#include "settle/error.hpp"
+#include "settle/robot.hpp"
+#include "test_support.hpp"
+
+using namespace settle;
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+std::vector<double> deg(std::initializer_list<double> values) {
+  std::vector<double> out;
+  for (double v : values) out.push_back(v * kDeg);
+  return out;
+}
+
+// ---- An independent CR16 chain (NOTES §5), Eigen only --------------------------------------
+
+struct UrdfLink {
+  Eigen::Vector3d xyz, rpy;
+  double mass;
+  Eigen::Vector3d com, inertia;
+};
+
+const std::array<UrdfLink, 6>& cr16_links() {
+  const double h = std::numbers::pi / 2;
+  static const std::array<UrdfLink, 6> links{{
+      {{0, 0, 0.1765},
+       {0, 0, 0},
+       4.1649,
+       {-1.66e-6, -0.010819, 0.0028389},
+       {0.020714, 0.018824, 0.014575}},
+      {{0, 0, 0}, {h, h, 0}, 10.222, {-0.20512, 0, 0.19538}, {0.031498, 0.06945, 0.062387}},
+      {{-0.512, 0, 0},
+       {0, 0, 0},
+       3.75359,
+       {-0.170201, 0, 0.061173},
+       {0.0060381, 0.0119444, 0.0107482}},
+      {{-0.363, 0, 0.191},
+       {0, 0, -h},
+       1.16884,
+       {0, 0.0079873, -0.0058907},
+       {0.0029261, 0.0015005, 0.0027327}},
+      {{0, -0.125, 0},
+       {h, 0, 0},
+       1.22303,
+       {0, -0.0145468, -0.0045489},
+       {0.0033790, 0.0014926, 0.0032330}},
+      {{0, 0.1084, 0}, {-h, 0, 0}, 0.20544, {0, 0, -0.0205298}, {1.1012e-4, 1.1066e-4, 2.0518e-4}},
+  }};
+  return links;
+}
+
+// URDF rpy: fixed-axis roll about x, then pitch about y, then yaw about z.
+Eigen::Matrix3d rpy_matrix(const Eigen::Vector3d& rpy) {
+  using Eigen::AngleAxisd;
+  return (AngleAxisd(rpy.z(), Eigen::Vector3d::UnitZ()) *
+          AngleAxisd(rpy.y(), Eigen::Vector3d::UnitY()) *
+          AngleAxisd(rpy.x(), Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+struct Frames {
+  std::array<Eigen::Matrix3d, 6> R;
+  std::array<Eigen::Vector3d, 6> p;
+};
+
+Frames chain(const std::vector<double>& q) {
+  Frames f;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < 6; ++i) {
+    const UrdfLink& l = cr16_links()[i];
+    p += R * l.xyz;
+    R = R * rpy_matrix(l.rpy) *
+        Eigen::AngleAxisd(q[i], Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    f.R[i] = R;
+    f.p[i] = p;
+  }
+  return f;
+}
+
+struct Body {
+  std::size_t link;
+  double mass;
+  Eigen::Vector3d com_world;
+  Eigen::Matrix3d inertia_world;
+};
+
+std::vector<Body> bodies(const std::vector<double>& q, double scale, const Payload& payload) {
+  const Frames f = chain(q);
+  std::vector<Body> out;
+  for (std::size_t i = 0; i < 6; ++i) {
+    const UrdfLink& l = cr16_links()[i];
+    out.push_back({i, scale * l.mass, f.p[i] + f.R[i] * l.com,
+                   f.R[i] * (scale * l.inertia).asDiagonal() * f.R[i].transpose()});
+  }
+  const Eigen::Vector3d pc(payload.com_m.data());
+  const Eigen::Vector3d pi(payload.inertia_kgm2.data());
+  out.push_back(
+      {5, payload.mass_kg, f.p[5] + f.R[5] * pc, f.R[5] * pi.asDiagonal() * f.R[5].transpose()});
+  return out;
+}
+
+// M = Σ Jvᵀ m Jv + Jωᵀ I Jω over the bodies: the kinetic energy definition, not CRB.
+Eigen::MatrixXd independent_mass_matrix(const std::vector<double>& q, double scale,
+                                        const Payload& payload) {
+  const Frames f = chain(q);
+  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(6, 6);
+  for (const Body& b : bodies(q, scale, payload)) {
+    Eigen::MatrixXd Jv = Eigen::MatrixXd::Zero(3, 6), Jw = Eigen::MatrixXd::Zero(3, 6);
+    for (std::size_t j = 0; j <= b.link; ++j) {
+      const Eigen::Vector3d z = f.R[j].col(2);
+      Jv.col(static_cast<Eigen::Index>(j)) = z.cross(b.com_world - f.p[j]);
+      Jw.col(static_cast<Eigen::Index>(j)) = z;
+    }
+    M += b.mass * Jv.transpose() * Jv + Jw.transpose() * b.inertia_world * Jw;
+  }
+  return M;
+}
+
+double independent_potential(const std::vector<double>& q, double scale, const Payload& payload) {
+  double u = 0.0;
+  for (const Body& b : bodies(q, scale, payload)) u += b.mass * kStandardGravity * b.com_world.z();
+  return u;
+}
+
+std::vector<double> random_pose(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> any(-std::numbers::pi, std::numbers::pi);
+  std::uniform_real_distribution<double> elbow(-150 * kDeg, 150 * kDeg);
+  return {any(rng), any(rng), elbow(rng), any(rng), any(rng), any(rng)};
+}
+
+Payload random_payload(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> mass(0.5, 16), off(-0.05, 0.1), inertia(0.001, 0.05);
+  return {mass(rng), {off(rng), off(rng), off(rng)}, {inertia(rng), inertia(rng), inertia(rng)}};
+}
+
+}  // namespace
+
+// ---- stiffness law --------------------------------------------------------------------------
+
+TEST(JointStiffness, PiecewiseLawIsTheCatalogCurve) {
+  // Harmonic-drive size 32 (NOTES §5): T1 29 Nm, K1 6.7e4; T2 108 Nm, K2 1.1e5; K3 1.2e5.
+  const JointStiffness s{StiffnessLaw::piecewise, {6.7e4, 1.1e5, 1.2e5}, {29, 108}};
+  s.validate("size 32");
+  const double phi1 = 29 / 6.7e4, phi2 = phi1 + 79 / 1.1e5;
+  EXPECT_NEAR(s.torque_nm(phi1), 29, 1e-12);
+  EXPECT_NEAR(s.torque_nm(phi2), 108, 1e-12);
+  EXPECT_NEAR(s.torque_nm(phi2 + 1e-3), 108 + 120, 1e-9);
+  EXPECT_NEAR(s.torque_nm(-phi2 - 1e-3), -228, 1e-9);
+  EXPECT_EQ(s.tangent_nm_per_rad(0.5 * phi1), 6.7e4);
+  EXPECT_EQ(s.tangent_nm_per_rad(-0.5 * (phi1 + phi2)), 1.1e5);
+  EXPECT_EQ(s.tangent_nm_per_rad(2 * phi2), 1.2e5);
+  EXPECT_EQ(s.max_stiffness_nm_per_rad(), 1.2e5);
+}
+
+TEST(JointStiffness, EnergyAndInverseAreConsistentWithTheTorque) {
+  std::mt19937_64 rng(test::seed());
+  std::uniform_real_distribution<double> k(1e3, 2e5), t(1, 200), x(-5e-3, 5e-3);
+  for (int trial = 0; trial < 50; ++trial) {
+    std::array<double, 3> ks{k(rng), k(rng), k(rng)};
+    std::array<double, 2> ts{t(rng), t(rng)};
+    if (ts[0] > ts[1]) std::swap(ts[0], ts[1]);
+    const JointStiffness s{StiffnessLaw::piecewise, ks, ts};
+    const double phi = x(rng);
+    // Energy is the integral of the torque (Simpson, 2000 panels; the law is piecewise linear
+    // so the error is at the kinks only).
+    const int n = 2000;
+    double integral = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double a = phi * i / n, b = phi * (i + 1) / n;
+      integral += (b - a) / 6 * (s.torque_nm(a) + 4 * s.torque_nm(0.5 * (a + b)) + s.torque_nm(b));
+    }
+    EXPECT_NEAR(s.energy_j(phi), integral, 1e-6 * std::abs(integral) + 1e-12);
+    EXPECT_NEAR(s.deflection_rad(s.torque_nm(phi)), phi, 1e-15);
+    // Tangent = derivative away from the kinks.
+    const double h = 1e-9;
+    const double slope = (s.torque_nm(phi + h) - s.torque_nm(phi - h)) / (2 * h);
+    EXPECT_NEAR(slope, s.tangent_nm_per_rad(phi), 1e-3 * slope + 1);
+  }
+}
+
+TEST(JointStiffness, RejectsBadLaws) {
+  EXPECT_THROW((JointStiffness{StiffnessLaw::linear, {0, 1, 1}, {0, 0}}.validate("j")),
+               InvalidData);
+  EXPECT_THROW((JointStiffness{StiffnessLaw::piecewise, {1, 1, 1}, {5, 2}}.validate("j")),
+               InvalidData);
+  EXPECT_THROW((JointStiffness{StiffnessLaw::piecewise, {1, NAN, 1}, {1, 2}}.validate("j")),
+               InvalidData);
+}
+
+// ---- descriptions ---------------------------------------------------------------------------
+
+TEST(RobotDescription, ShippedRobotsLoad) {
+  const auto names = robot_names();
+  EXPECT_NE(std::find(names.begin(), names.end(), "cr16"), names.end());
+  EXPECT_NE(std::find(names.begin(), names.end(), "rig"), names.end());
+  const Robot cr16 = load_robot("cr16", 16);
+  EXPECT_EQ(cr16.motor_count(), 6u);
+  EXPECT_EQ(cr16.dof(), 6u);
+  EXPECT_NEAR(cr16.limits()[2].upper_rad, 160 * kDeg, 1e-12);
+  EXPECT_NEAR(cr16.limits()[0].max_speed_rad_s, 120 * kDeg, 1e-12);
+  const Robot rig = load_robot("rig", 0);
+  EXPECT_EQ(rig.motor_count(), 1u);
+  EXPECT_GE(rig.dof(), 6u);  // a lumped ruler with higher bending modes
+}
+
+TEST(RobotDescription, BadInputIsRejectedWithClearMessages) {
+  try {
+    (void)read_robot_description("cr17");
+    FAIL() << "no error";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown robot 'cr17'"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("cr16, rig"), std::string::npos);
+  }
+  EXPECT_THROW((void)read_robot_description("/nonexistent/robot.json"), IoError);
+  try {
+    (void)load_robot("cr16", 16.5);
+    FAIL() << "no error";
+  } catch (const InvalidArgument& e) {
+    EXPECT_EQ(std::string(e.what()), "payload 16.5 kg of robot 'cr16' must be in [0, 16] kg");
+  }
+  EXPECT_THROW((void)load_robot("cr16", -1), InvalidArgument);
+  EXPECT_THROW((void)load_robot("cr16", NAN), InvalidArgument);
+  EXPECT_THROW((void)load_robot("rig", 1.0), InvalidArgument);  // the rig takes 0.2 kg at most
+  RobotDescription d = read_robot_description("cr16");
+  EXPECT_THROW(Robot(d, Payload{1, {0, 0, 0}, {-1, 0, 0}}), InvalidArgument);
+
+  const Robot r = load_robot("cr16", 0);
+  try {
+    r.check_pose(deg({0, 0, 170, 0, 0, 0}), "pose");
+    FAIL() << "no error";
+  } catch (const InvalidArgument& e) {
+    EXPECT_EQ(std::string(e.what()), "pose: J3 = 170 deg is outside its limits [-160, 160] deg");
+  }
+  EXPECT_THROW((void)r.modes(deg({0, 0, 0})), InvalidArgument);
+  EXPECT_THROW((void)r.modes(deg({0, 0, 0, 0, 0, 400})), InvalidArgument);
+  EXPECT_THROW((void)r.flange_pose(deg({0, 0, NAN, 0, 0, 0})), InvalidArgument);
+  EXPECT_THROW((void)r.mass_matrix(std::vector<double>(5, 0.0)), InvalidArgument);
+}
+
+TEST(RobotDescription, InconsistentDescriptionsAreInvalidData) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("settle_robot_test_" + std::to_string(test::seed()));
+  std::filesystem::create_directories(dir);
+  const auto src = data_dir() / "robots";
+  std::filesystem::copy_file(src / "cr16.xml", dir / "cr16.xml",
+                             std::filesystem::copy_options::overwrite_existing);
+  std::ifstream in(src / "cr16.json");
+  const std::string good((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+    return (dir / name).string();
+  };
+  auto replaced = [&](const std::string& from, const std::string& to) {
+    std::string t = good;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return t.replace(at, from.size(), to);
+  };
+  // The copy itself is fine and found by path.
+  EXPECT_EQ(read_robot_description(write("ok.json", good)).name, "cr16");
+  EXPECT_THROW((void)read_robot_description(write("a.json", "{ not json")), InvalidData);
+  EXPECT_THROW((void)read_robot_description(write("b.json", replaced("\"tcp_site\"", "\"tcp\""))),
+               InvalidData);
+  EXPECT_THROW((void)read_robot_description(
+                   write("c.json", replaced("\"mass_scale\": 1.6", "\"mass_scale\": -1"))),
+               InvalidData);
+  EXPECT_THROW((void)read_robot_description(write("d.json", replaced("[29, 108]", "[108, 29]"))),
+               InvalidData);
+  // Parsed, but inconsistent with the MJCF.
+  const auto e = read_robot_description(
+      write("e.json", replaced("{\"joint\": \"joint6\"", "{\"joint\": \"joint7\"")));
+  EXPECT_THROW(Robot(e, Payload{}), InvalidData);
+  const auto f = read_robot_description(
+      write("f.json", replaced("\"tcp_site\": \"flange\"", "\"tcp_site\": \"nose\"")));
+  EXPECT_THROW(Robot(f, Payload{}), InvalidData);
+  const auto g = read_robot_description(
+      write("g.json", replaced("\"mjcf\": \"cr16.xml\"", "\"mjcf\": \"missing.xml\"")));
+  EXPECT_THROW(Robot(g, Payload{}), InvalidData);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RobotDescription, DataDirectoryCanBeOverridden) {
+  const auto dir = std::filesystem::temp_directory_path() / "settle_data_dir_test";
+  std::filesystem::create_directories(dir / "robots");
+  std::filesystem::copy_file(data_dir() / "robots" / "rig.json", dir / "robots" / "ruler.json",
+                             std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::copy_file(data_dir() / "robots" / "rig.xml", dir / "robots" / "rig.xml",
+                             std::filesystem::copy_options::overwrite_existing);
+  ::setenv("SETTLE_DATA_DIR", dir.c_str(), 1);
+  const auto names = robot_names();
+  const bool loads = load_robot("ruler", 0).motor_count() == 1;
+  ::unsetenv("SETTLE_DATA_DIR");
+  std::filesystem::remove_all(dir);
+  EXPECT_EQ(names, std::vector<std::string>{"ruler"});
+  EXPECT_TRUE(loads);
+}
+
+// ---- kinematics and mass matrix against the independent chain -------------------------------
+
+TEST(RobotKinematics, FlangePoseMatchesTheUrdfChain) {
+  const Robot r = load_robot("cr16", 0);
+  // At the zero pose the arm points straight up: flange at (0, -0.2994, 1.1765) m, z along +z
+  // (joint origins summed by hand from NOTES §5: 0.1765 + 0.512 + 0.363 + 0.125 in z;
+  // -0.191 - 0.1084 in y).
+  const Pose zero = r.flange_pose(std::vector<double>(6, 0.0));
+  EXPECT_NEAR(zero.position_m[0], 0.0, 1e-12);
+  EXPECT_NEAR(zero.position_m[1], -0.2994, 1e-12);
+  EXPECT_NEAR(zero.position_m[2], 1.1765, 1e-12);
+  std::mt19937_64 rng(test::seed());
+  for (int trial = 0; trial < 20; ++trial) {
+    std::vector<double> q = random_pose(rng);
+    const Pose p = r.flange_pose(q);
+    const Frames f = chain(q);
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(p.position_m[i], f.p[5][i], 1e-12);
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) EXPECT_NEAR(p.rotation[3 * i + j], f.R[5](i, j), 1e-12);
+    }
+  }
+}
+
+TEST(RobotKinematics, MassMatrixMatchesAnIndependentComputation) {
+  std::mt19937_64 rng(test::seed());
+  const RobotDescription d = read_robot_description("cr16");
+  for (int trial = 0; trial < 10; ++trial) {
+    const Payload payload = trial == 0 ? Payload{} : random_payload(rng);
+    const Robot r(d, payload);
+    const std::vector<double> q = random_pose(rng);
+    const Eigen::MatrixXd M = r.mass_matrix(q);
+    const Eigen::MatrixXd ref = independent_mass_matrix(q, d.mass_scale, payload);
+    EXPECT_LT((M - ref).cwiseAbs().maxCoeff(), 1e-6) << "trial " << trial << "\n"
+                                                     << M << "\n\n"
+                                                     << ref;
+    EXPECT_LT((M - ref).norm() / ref.norm(), 1e-9);
+    // Gravity: g = ∂U/∂q of the independent potential.
+    const Eigen::VectorXd g = r.gravity_torque(q);
+    for (std::size_t j = 0; j < 6; ++j) {
+      std::vector<double> qp = q, qm = q;
+      qp[j] += 1e-6;
+      qm[j] -= 1e-6;
+      const double dU = (independent_potential(qp, d.mass_scale, payload) -
+                         independent_potential(qm, d.mass_scale, payload)) /
+                        2e-6;
+      EXPECT_NEAR(g[static_cast<Eigen::Index>(j)], dU, 1e-6 * (1 + std::abs(dU)));
+    }
+    EXPECT_NEAR(r.gravity_energy_j(q) - r.gravity_energy_j(std::vector<double>(6, 0.0)),
+                independent_potential(q, d.mass_scale, payload) -
+                    independent_potential(std::vector<double>(6, 0.0), d.mass_scale, payload),
+                1e-9);
+  }
+}
+
+TEST(RobotKinematics, GravityStiffnessIsTheDerivativeOfGravity) {
+  const Robot r = load_robot("cr16", 12);
+  const std::vector<double> q = deg({10, -40, 70, 20, 60, 30});
+  const Eigen::MatrixXd G = r.gravity_stiffness(q);
+  EXPECT_LT((G - G.transpose()).norm(), 1e-12);
+  // A different step and a one-sided formula: an independent estimate of the same derivative.
+  for (std::size_t j = 0; j < 6; ++j) {
+    std::vector<double> qp = q;
+    qp[j] += 1e-5;
+    const Eigen::VectorXd col = (r.gravity_torque(qp) - r.gravity_torque(q)) / 1e-5;
+    EXPECT_LT((col - G.col(static_cast<Eigen::Index>(j))).norm(), 1e-3 * (1 + G.norm()));
+  }
+}
+
+// ---- equilibrium and modes ------------------------------------------------------------------
+
+TEST(RobotModes, EquilibriumBalancesGravity) {
+  const Robot r = load_robot("cr16", 16);
+  const StaticState s = r.equilibrium(deg({0, -90, 0, 0, 90, 0}));  // arm horizontal
+  const Eigen::VectorXd g = r.gravity_torque(s.link_rad);
+  for (std::size_t i = 0; i < 6; ++i) {
+    EXPECT_NEAR(s.torque_nm[i], g[static_cast<Eigen::Index>(i)], 1e-9);
+    EXPECT_NEAR(s.pose_rad[i] - s.link_rad[i], s.deflection_rad[i], 1e-15);
+  }
+  // The horizontal arm with 16 kg loads J2 beyond T2 = 108 Nm: the stiffest segment.
+  EXPECT_GT(std::abs(s.torque_nm[1]), 108);
+  EXPECT_EQ(s.tangent_nm_per_rad[1], 1.2e5);
+  // Unloaded and upright, J2 carries little: the soft first segment.
+  const StaticState up = load_robot("cr16", 0).equilibrium(deg({0, 0, 0, 0, 0, 0}));
+  EXPECT_EQ(up.tangent_nm_per_rad[1], 6.7e4);
+}
+
+TEST(RobotModes, Cr16FirstModeLiesInThePapersBand) {
+  // The paper (Table 3) measured 44–82 rad/s (7–13 Hz) with 16 kg; without payload the arm is
+  // much lighter, so clearly higher; the frequency varies with the pose.
+  const std::vector<std::vector<double>> poses = {
+      deg({0, 0, 90, 0, 90, 0}),    deg({0, -30, 60, -30, 90, 0}), deg({0, -90, 0, 0, 90, 0}),
+      deg({0, -45, 90, 45, 90, 0}), deg({0, 30, -60, 0, -90, 0}),  deg({0, -60, 120, 0, 60, 0})};
+  const Robot loaded = load_robot("cr16", 16);
+  const Robot empty = load_robot("cr16", 0);
+  double lo = 1e9, hi = 0;
+  for (const auto& pose : poses) {
+    const ModalAnalysis a = loaded.modes(pose);
+    const ModalAnalysis b = empty.modes(pose);
+    const double w = a.modes[0].omega_rad_s();
+    EXPECT_GE(w, 44.0);
+    EXPECT_LE(w, 82.0);
+    EXPECT_GT(b.modes[0].omega_rad_s(), 1.3 * w);
+    lo = std::min(lo, w);
+    hi = std::max(hi, w);
+    for (std::size_t k = 1; k < a.modes.size(); ++k) {
+      EXPECT_GE(a.modes[k].frequency_hz, a.modes[k - 1].frequency_hz);
+    }
+    double norm = 0;
+    for (double c : a.modes[0].tcp_direction) norm += c * c;
+    EXPECT_NEAR(norm, 1.0, 1e-12);
+  }
+  EXPECT_GT(hi / lo, 1.1);
+}
+
+TEST(RobotModes, DampingIsAboutOnePercentOnTheFirstMode) {
+  // damping_beta_s was chosen as 2 · 0.01 / ω₁ at the home pose with 16 kg.
+  const Robot r = load_robot("cr16", 16);
+  const ModalAnalysis a = r.modes(r.description().home_rad);
+  EXPECT_NEAR(a.modes[0].damping_ratio, 0.01, 0.0002);
+  // Stiffness-proportional: the higher modes are more damped.
+  EXPECT_GT(a.modes[1].damping_ratio, a.modes[0].damping_ratio);
+}
+
+TEST(RobotModes, ModalDampingMatchesTheStateSpaceEigenvalues) {
+  // An independent path: eigenvalues λ of ẋ = [0 I; −M⁻¹K −M⁻¹D] x give ω = |λ| and
+  // ζ = −Re λ / |λ| exactly; the modal projection φᵀDφ/2ω is its first-order approximation.
+  const Robot r = load_robot("cr16", 16);
+  const std::vector<double> pose = deg({0, -30, 60, -30, 90, 0});
+  const ModalAnalysis a = r.modes(pose);
+  const Eigen::MatrixXd M = r.mass_matrix(a.rest.link_rad);
+  const Eigen::MatrixXd K = r.effective_stiffness(a.rest);
+  const Eigen::MatrixXd D = r.damping_matrix(a.rest);
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(12, 12);
+  A.topRightCorner(6, 6).setIdentity();
+  A.bottomLeftCorner(6, 6) = -M.ldlt().solve(K);
+  A.bottomRightCorner(6, 6) = -M.ldlt().solve(D);
+  const Eigen::VectorXcd lambda = Eigen::EigenSolver<Eigen::MatrixXd>(A).eigenvalues();
+  for (std::size_t k = 0; k < 3; ++k) {
+    const double w = a.modes[k].omega_rad_s();
+    std::complex<double> best = lambda[0];
+    for (const auto& l : lambda) {
+      if (l.imag() > 0 && std::abs(std::abs(l) - w) < std::abs(std::abs(best) - w)) best = l;
+    }
+    EXPECT_NEAR(std::abs(best), w, 1e-3 * w) << "mode " << k;
+    EXPECT_NEAR(-best.real() / std::abs(best), a.modes[k].damping_ratio,
+                0.05 * a.modes[k].damping_ratio)
+        << "mode " << k;
+  }
+}
+
+TEST(RobotModes, RigReproducesThePapersMeasuredMode) {
+  // The paper's rig: ω_n = 17.872 rad/s, ζ = 0.0089 (NOTES §1: rad/s, not Hz).
+  const Robot rig = load_robot("rig", 0);
+  const ModalAnalysis a = rig.modes(std::vector<double>{0.0});
+  EXPECT_NEAR(a.modes[0].omega_rad_s(), 17.872, 0.005 * 17.872);
+  EXPECT_NEAR(a.modes[0].damping_ratio, 0.0089, 0.0089 * 0.01);
+  // Higher bending modes: a cantilever's second mode is 6.27 × the first (Euler–Bernoulli,
+  // (4.694/1.875)²), a little more with the tip sensor's mass.
+  const double ratio = a.modes[1].omega_rad_s() / a.modes[0].omega_rad_s();
+  EXPECT_GT(ratio, 6.0);
+  EXPECT_LT(ratio, 7.0);
+  // The tip swings sideways (the ruler lies along x at pose 0, bending about z).
+  EXPECT_NEAR(a.modes[0].tcp_direction[1], 1.0, 1e-9);
+  // A tip payload lowers the frequency.
+  EXPECT_LT(load_robot("rig", 0.1).modes(std::vector<double>{0.0}).modes[0].omega_rad_s(),
+            0.8 * 17.872);
+}
+
+TEST(RobotModes, PayloadMassEntersTheModel) {
+  // The payload adds exactly its mass and moment to the flange: for J6 (axis along the flange
+  // normal) the inertia grows by I_zz + m (x² + y²) of the payload.
+  const RobotDescription d = read_robot_description("cr16");
+  const std::vector<double> q = deg({0, 0, 90, 0, 90, 0});
+  const Payload p{8, {0.03, -0.02, 0.1}, {0.01, 0.02, 0.03}};
+  const double m0 = Robot(d, Payload{}).mass_matrix(q)(5, 5);
+  const double m1 = Robot(d, p).mass_matrix(q)(5, 5);
+  EXPECT_NEAR(m1 - m0, 0.03 + 8 * (0.03 * 0.03 + 0.02 * 0.02), 1e-12);
+  EXPECT_EQ(default_payload(d, 16).mass_kg, 16);
+  EXPECT_EQ(Payload{}.to_string(), "Payload{0, {0, 0, 0}, {0, 0, 0}}");
+}
