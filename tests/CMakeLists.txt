@@ -17,3 +17,11 @@ gtest_discover_tests(settle_tests DISCOVERY_TIMEOUT 60)
 
 # The command-line contract, exercised through the real executable.
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh $<TARGET_FILE:settle_cli>)
+
+# settle::robot and settle::twin (MuJoCo): their own binary, so the counting operator new of
+# test_twin.cpp sees only these tests.
+add_executable(settle_twin_tests test_robot.cpp test_twin.cpp)
+target_link_libraries(settle_twin_tests PRIVATE settle::twin settle::mujoco GTest::gtest_main)
+settle_warnings(settle_twin_tests)
+gtest_discover_tests(settle_twin_tests DISCOVERY_TIMEOUT 60)
+add_test(NAME cli_twin COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_twin.sh $<TARGET_FILE:settle_cli>)

@@ -1,0 +1,202 @@
+#pragma once
+/// \file twin.hpp
+/// The time-domain digital twin: a Robot (MuJoCo rigid links, settle's elastic joints) driven
+/// through a position controller at a command rate, with an accelerometer at the TCP and
+/// encoders on the motors. docs/twin.md says what is modelled and what is not.
+///
+/// Model. Each MJCF hinge carries the link; its spring–damper τ = τ_s(φ) + β K_t(φ) φ̇, with
+/// φ = θ_motor − θ_link (φ = −θ_link for a hinge no motor drives), is the only torque acting on
+/// it besides gravity. The motor angle θ_motor is kinematic: it follows the controller's
+/// reference through the servo filter whatever the link does. One hinge per joint with an
+/// ideal motor (rather than a second hinge per joint with rotor inertia and a simulated
+/// servo loop) because the harmonic drive's ratio of ~100 makes the reflected rotor inertia
+/// and the position loop stiff against the link: the link modes are then exactly the
+/// clamped-motor modes of Robot::modes(), the ground truth the twin must reproduce, and the
+/// state is half as large.
+///
+/// Controller. Setpoints arrive once per command period T. With Interpolation::linear the
+/// reference moves linearly from the previous setpoint to the new one over the period
+/// (Dobot's ServoJ(t = T), UR's servoj): setpoint k is reached at (k + 1) T. With
+/// Interpolation::hold it jumps to the setpoint. The motor follows the reference through a
+/// critically damped second-order servo filter of bandwidth servo_bandwidth_hz (0: the motor
+/// is the reference).
+///
+/// Integration. Classic RK4 on (q, q̇, θ_motor, θ̇_motor) with MuJoCo's CRB mass matrix and RNE
+/// bias forces at every stage; the step divides the command period evenly and is at most
+/// max_step_s, smaller when the stiffest mode needs it (RK4's stability bound on the
+/// linearisation at the start pose, with a 0.7 margin). Sensor values are interpolated to the
+/// sample instants by a causal cubic through the last four steps.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <numbers>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "settle/robot.hpp"
+
+namespace settle {
+
+/// How the controller moves between setpoints.
+enum class Interpolation {
+  /// Linearly from the previous setpoint to the new one over one command period (ServoJ).
+  linear,
+  /// Jump to the new setpoint at the start of the period (zero-order hold).
+  hold,
+};
+
+/// "linear" or "hold".
+std::string_view to_string(Interpolation interpolation);
+
+/// The TCP accelerometer: specific force (acceleration minus gravity, so +1 g up at rest) in
+/// the sensor site's frame, sampled, with white noise, clipped to the range and quantised.
+/// Defaults: the paper's sensor (Table 2: ±16 g, 0.488 mg/LSB, 26.667 kHz), an IIS3DWB-class
+/// part.
+struct AccelerometerConfig {
+  /// Sample rate [Hz], in (0, 1e6].
+  double sample_rate_hz = 26667.0;
+  /// Full-scale range ±range [m/s²], > 0.
+  double range_mps2 = 16.0 * kStandardGravity;
+  /// Quantisation step (one LSB) [m/s²], ≥ 0 (0: no quantisation).
+  double resolution_mps2 = 0.488e-3 * kStandardGravity;
+  /// White-noise density [m/s²/√Hz], ≥ 0; the per-sample standard deviation is
+  /// density·√(rate/2). Default 75 µg/√Hz (an assumption: IIS3DWB-class typical).
+  double noise_density_mps2_per_sqrt_hz = 75e-6 * kStandardGravity;
+
+  /// Per-sample noise standard deviation [m/s²].
+  [[nodiscard]] double noise_std_mps2() const;
+  /// Throws InvalidArgument naming the field and its allowed range.
+  void validate() const;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
+  friend bool operator==(const AccelerometerConfig&, const AccelerometerConfig&) = default;
+};
+
+/// Settings of a Twin.
+struct TwinConfig {
+  /// Setpoint rate of the controller [Hz], in (0, 10000]: 33 (ServoJ), 125, 500, 1000.
+  double command_rate_hz = 500.0;
+  /// How the reference moves between setpoints.
+  Interpolation interpolation = Interpolation::linear;
+  /// Bandwidth of the motor's position servo [Hz], ≥ 0; 0 makes the motor the reference.
+  double servo_bandwidth_hz = 40.0;
+  /// Largest RK4 step [s], in (0, 5e-4].
+  double max_step_s = 5e-4;
+  /// The TCP accelerometer.
+  AccelerometerConfig accelerometer;
+  /// Motor encoder resolution [rad], ≥ 0 (0: exact). Default 2π/2²⁰ (a 20-bit encoder on the
+  /// output side; an assumption).
+  double encoder_resolution_rad = 2.0 * std::numbers::pi / 1048576.0;
+  /// Seed of the accelerometer noise; the same seed gives the same samples.
+  std::uint64_t seed = 1;
+
+  /// Throws InvalidArgument naming the field and its allowed range.
+  void validate() const;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
+  friend bool operator==(const TwinConfig&, const TwinConfig&) = default;
+};
+
+/// Outcome of one Twin::step().
+enum class StepStatus {
+  /// The setpoint was used as given.
+  ok,
+  /// The setpoint was outside the motor limits and was clamped to them.
+  clamped,
+  /// The setpoint had the wrong size or a non-finite entry; the previous one was held.
+  rejected,
+  /// The state became non-finite; the twin no longer advances.
+  diverged,
+};
+
+/// "ok", "clamped", "rejected" or "diverged".
+std::string_view to_string(StepStatus status);
+
+/// The twin. Setup (the constructor) allocates; step() and every accessor are noexcept and
+/// allocate nothing. Not thread-safe; one twin per thread.
+class Twin {
+ public:
+  /// A twin at rest at the static equilibrium of `initial_pose_rad` (size
+  /// robot.motor_count()). Throws InvalidArgument for a bad config or pose.
+  Twin(const Robot& robot, const TwinConfig& config, std::span<const double> initial_pose_rad);
+  ~Twin();
+  Twin(Twin&&) noexcept;
+  Twin& operator=(Twin&&) noexcept;
+  Twin(const Twin&) = delete;
+  Twin& operator=(const Twin&) = delete;
+
+  /// Sends the setpoint [rad] (size motor_count()) for the next command period and advances
+  /// the simulation by that period; the samples taken during it are then in samples().
+  StepStatus step(std::span<const double> setpoint_rad) noexcept;
+
+  /// Instants [s] of the samples of the last step (time 0 = construction), ascending.
+  [[nodiscard]] std::span<const double> sample_time_s() const noexcept;
+  /// Accelerometer samples of the last step [m/s²]: x, y, z of sample i at 3i, 3i+1, 3i+2.
+  [[nodiscard]] std::span<const double> sample_acc_mps2() const noexcept;
+  /// Encoder samples of the last step [rad]: motor j of sample i at i·motor_count() + j.
+  [[nodiscard]] std::span<const double> sample_encoder_rad() const noexcept;
+
+  /// Simulated time [s] since construction.
+  [[nodiscard]] double time_s() const noexcept;
+  /// Command period [s].
+  [[nodiscard]] double command_period_s() const noexcept;
+  /// RK4 step [s].
+  [[nodiscard]] double step_s() const noexcept;
+  /// Number of motors.
+  [[nodiscard]] std::size_t motor_count() const noexcept;
+  /// Link angles [rad], size robot.dof().
+  [[nodiscard]] std::span<const double> link_position_rad() const noexcept;
+  /// Link speeds [rad/s], size robot.dof().
+  [[nodiscard]] std::span<const double> link_velocity_rad_s() const noexcept;
+  /// Motor angles [rad], size motor_count().
+  [[nodiscard]] std::span<const double> motor_position_rad() const noexcept;
+  /// Total mechanical energy of the links [J]: kinetic + gravitational + spring.
+  [[nodiscard]] double energy_j() const noexcept;
+
+  /// Overwrites the link state (setup-time: initial conditions for tests and experiments);
+  /// the motors stay where they are. Throws InvalidArgument for wrong sizes or non-finite
+  /// values.
+  void set_link_state(std::span<const double> position_rad, std::span<const double> velocity_rad_s);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// A commanded joint trajectory, as read from a CSV file `time_s,<joint>,…` (radians). The
+/// controller samples it at the command rate (linear interpolation, held beyond its ends).
+struct JointCommand {
+  /// Sample instants [s], finite and strictly increasing, at least one.
+  std::vector<double> time_s;
+  /// position_rad[j][i]: angle of motor j at time_s[i] [rad], within the motor limits.
+  std::vector<std::vector<double>> position_rad;
+  friend bool operator==(const JointCommand&, const JointCommand&) = default;
+};
+
+/// What simulate() records, one row per accelerometer sample.
+struct SimulationLog {
+  /// Sample instants [s] on the command's clock.
+  std::vector<double> time_s;
+  /// command_rad[j][i]: the setpoint of motor j in force at row i [rad].
+  std::vector<std::vector<double>> command_rad;
+  /// encoder_rad[j][i]: motor j's encoder at row i [rad].
+  std::vector<std::vector<double>> encoder_rad;
+  /// acc_mps2[a][i]: accelerometer axis a (x, y, z) at row i [m/s²].
+  std::array<std::vector<double>, 3> acc_mps2;
+  /// Number of rows.
+  [[nodiscard]] std::size_t rows() const { return time_s.size(); }
+  friend bool operator==(const SimulationLog&, const SimulationLog&) = default;
+};
+
+/// Runs a twin over a whole command and `settle_s` seconds after its last sample, starting at
+/// rest at its first sample. Throws InvalidData for a command that does not fit the robot
+/// (joint count, lengths, time order, limits; `source` names it in messages) and
+/// InvalidArgument for a bad config or settle time, NoResult if the simulation diverges.
+SimulationLog simulate(const Robot& robot, const TwinConfig& config, const JointCommand& command,
+                       double settle_s, std::string_view source = "command");
+
+}  // namespace settle

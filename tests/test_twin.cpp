@@ -1,0 +1,550 @@
+// settle::twin: the time-domain twin against the modal truth of settle::robot (a simulated
+// move, identified, must reproduce it), against physics (energy without damping, the
+// accelerometer as the second derivative of the sensor's position), and its real-time and
+// sensor contracts.
+
+#include <gtest/gtest.h>
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Dense>
+#include <atomic>
+#include <cmath>
+#include <complex>
+#include <cstdlib>
+#include <new>
+#include <numbers>
+
+#include "settle/error.hpp"
+#include "settle/twin.hpp"
+#include "test_support.hpp"
+
+// ---- a counting operator new: proves that Twin::step allocates nothing -----------------------
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+void* counted_malloc(std::size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
+  return std::malloc(n == 0 ? 1 : n);
+}
+// Out of line so the compiler does not pair the replaced operator new with free().
+[[gnu::noinline]] void counted_free(void* p) noexcept {
+  std::free(p);
+}
+}  // namespace
+
+void* operator new(std::size_t n) {
+  if (void* p = counted_malloc(n)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+  if (void* p = counted_malloc(n)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept {
+  counted_free(p);
+}
+void operator delete[](void* p) noexcept {
+  counted_free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  counted_free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  counted_free(p);
+}
+
+using namespace settle;
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+std::vector<double> deg(std::initializer_list<double> values) {
+  std::vector<double> out;
+  for (double v : values) out.push_back(v * kDeg);
+  return out;
+}
+
+TwinConfig quiet_config(double command_rate_hz, double accel_rate_hz) {
+  TwinConfig c;
+  c.command_rate_hz = command_rate_hz;
+  c.accelerometer.sample_rate_hz = accel_rate_hz;
+  c.accelerometer.noise_density_mps2_per_sqrt_hz = 0;
+  c.accelerometer.resolution_mps2 = 0;
+  c.encoder_resolution_rad = 0;
+  return c;
+}
+
+// A minimum-jerk point-to-point move from `a` to `b` taking `duration_s`, sampled at `rate_hz`.
+JointCommand move(const std::vector<double>& a, const std::vector<double>& b, double duration_s,
+                  double rate_hz) {
+  JointCommand c;
+  c.position_rad.assign(a.size(), {});
+  const int n = static_cast<int>(std::round(duration_s * rate_hz));
+  for (int i = 0; i <= n; ++i) {
+    const double s = static_cast<double>(i) / n;
+    const double w = s * s * s * (10 - 15 * s + 6 * s * s);
+    c.time_s.push_back(i / rate_hz);
+    for (std::size_t j = 0; j < a.size(); ++j)
+      c.position_rad[j].push_back(a[j] + w * (b[j] - a[j]));
+  }
+  return c;
+}
+
+// ---- an independent free-decay fit (the identify module is written separately) ---------------
+
+struct Pole {
+  double omega_rad_s = 0;
+  double damping_ratio = 0;
+  double amplitude = 0;
+};
+
+// Matrix pencil (Hua & Sarkar 1990): the signal's shift invariance gives the poles z_k as the
+// eigenvalues of pinv(V₁) V₂, V the dominant right singular vectors of the Hankel matrix;
+// amplitudes from a least-squares Vandermonde fit. Returns the oscillatory poles.
+std::vector<Pole> matrix_pencil(const std::vector<double>& y, double rate_hz, int order) {
+  const auto n = static_cast<Eigen::Index>(y.size());
+  const Eigen::Index l = n / 3;
+  Eigen::MatrixXd Y(n - l, l + 1);
+  for (Eigen::Index i = 0; i < n - l; ++i) {
+    for (Eigen::Index j = 0; j <= l; ++j) Y(i, j) = y[static_cast<std::size_t>(i + j)];
+  }
+  const Eigen::BDCSVD<Eigen::MatrixXd> svd(Y, Eigen::ComputeThinV);
+  const Eigen::MatrixXd V = svd.matrixV().leftCols(order);
+  const Eigen::MatrixXd V1 = V.topRows(l), V2 = V.bottomRows(l);
+  const Eigen::MatrixXd P = V1.completeOrthogonalDecomposition().solve(V2);
+  const Eigen::VectorXcd z = Eigen::EigenSolver<Eigen::MatrixXd>(P).eigenvalues();
+  Eigen::MatrixXcd Z(n, order);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (Eigen::Index k = 0; k < order; ++k) Z(i, k) = std::pow(z[k], static_cast<double>(i));
+  }
+  const Eigen::VectorXcd yc =
+      Eigen::Map<const Eigen::VectorXd>(y.data(), n).cast<std::complex<double>>();
+  const Eigen::VectorXcd c = Z.colPivHouseholderQr().solve(yc);
+  std::vector<Pole> poles;
+  for (Eigen::Index k = 0; k < order; ++k) {
+    const std::complex<double> s = std::log(z[k]) * rate_hz;
+    if (s.imag() <= 0) continue;
+    poles.push_back({std::abs(s), -s.real() / std::abs(s), 2 * std::abs(c[k])});
+  }
+  return poles;
+}
+
+// Identifies the dominant mode of the accelerometer signal after `from_s`: projected on
+// `direction` (sensor frame), block-averaged to about 25 samples per period of `guess_hz`
+// (an FIR filter: it leaves the poles alone), mean removed, matrix pencil.
+Pole identify_dominant(const SimulationLog& log, const Eigen::Vector3d& direction, double from_s,
+                       double guess_hz, double accel_rate_hz) {
+  const auto factor =
+      static_cast<std::size_t>(std::max(1.0, std::floor(accel_rate_hz / (25 * guess_hz))));
+  std::vector<double> y;
+  double sum = 0;
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < log.rows(); ++i) {
+    if (log.time_s[i] < from_s) continue;
+    sum += direction.x() * log.acc_mps2[0][i] + direction.y() * log.acc_mps2[1][i] +
+           direction.z() * log.acc_mps2[2][i];
+    if (++count == factor) {
+      y.push_back(sum / static_cast<double>(factor));
+      sum = 0;
+      count = 0;
+    }
+  }
+  double mean = 0;
+  for (double v : y) mean += v / static_cast<double>(y.size());
+  for (double& v : y) v -= mean;
+  const auto poles = matrix_pencil(y, accel_rate_hz / static_cast<double>(factor), 12);
+  Pole best;
+  for (const Pole& p : poles) {
+    if (p.damping_ratio > 0 && p.damping_ratio < 0.3 && p.amplitude > best.amplitude) best = p;
+  }
+  return best;
+}
+
+// The first mode's TCP direction in the accelerometer's frame at the rest pose.
+Eigen::Vector3d sensor_direction(const Robot& robot, const ModalAnalysis& a, std::size_t k) {
+  const Pose p = robot.tcp_pose(a.rest.link_rad);
+  const Eigen::Matrix3d R =
+      Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(p.rotation.data());
+  return R.transpose() * Eigen::Vector3d(a.modes[k].tcp_direction.data());
+}
+
+}  // namespace
+
+// ---- the modal truth, reproduced in the time domain ------------------------------------------
+
+TEST(TwinIdentified, Cr16MoveReproducesTheModalAnalysis) {
+  // 16 kg, a 0.6 s J2/J3 move at 500 Hz to a pose whose joint torques sit well inside the
+  // segments of the piecewise stiffness law, then 2 s of free decay with the paper's sensor
+  // (noise, quantisation). The identified dominant mode must match the modal analysis at the
+  // end pose within 2 % in frequency and 25 % in damping (the acceptance).
+  const Robot robot = load_robot("cr16", 16);
+  const std::vector<double> end = deg({0, -30, 90, 0, 120, 0});
+  const JointCommand cmd = move(deg({0, -45, 70, 0, 120, 0}), end, 0.6, 500);
+  TwinConfig config;
+  config.seed = test::seed();
+  const SimulationLog log = simulate(robot, config, cmd, 2.0);
+  const ModalAnalysis truth = robot.modes(end);
+  const Pole p =
+      identify_dominant(log, sensor_direction(robot, truth, 0), 0.6 + 0.3,
+                        truth.modes[0].frequency_hz, config.accelerometer.sample_rate_hz);
+  const double w = truth.modes[0].omega_rad_s(), z = truth.modes[0].damping_ratio;
+  EXPECT_NEAR(p.omega_rad_s, w, 0.02 * w) << "identified zeta " << p.damping_ratio;
+  EXPECT_NEAR(p.damping_ratio, z, 0.25 * z) << "identified omega " << p.omega_rad_s;
+}
+
+TEST(TwinIdentified, RigSwingReproducesThePapersMode) {
+  const Robot rig = load_robot("rig", 0);
+  const JointCommand cmd = move({0.0}, {30 * kDeg}, 0.3, 500);
+  TwinConfig config;
+  config.seed = test::seed();
+  const SimulationLog log = simulate(rig, config, cmd, 4.0);
+  const ModalAnalysis truth = rig.modes(std::vector<double>{30 * kDeg});
+  const Pole p =
+      identify_dominant(log, sensor_direction(rig, truth, 0), 0.3 + 0.5,
+                        truth.modes[0].frequency_hz, config.accelerometer.sample_rate_hz);
+  EXPECT_NEAR(p.omega_rad_s, 17.872, 0.02 * 17.872) << "identified zeta " << p.damping_ratio;
+  EXPECT_NEAR(p.damping_ratio, 0.0089, 0.25 * 0.0089) << "identified omega " << p.omega_rad_s;
+}
+
+// ---- physics ---------------------------------------------------------------------------------
+
+namespace {
+
+// Energy drift over 1 s of free vibration without damping, motors held, at a given RK4 step;
+// `linear` replaces the piecewise stiffness law by its stiffest segment.
+double energy_drift(double max_step_s, bool linear, double* vibration_energy) {
+  RobotDescription d = read_robot_description("cr16");
+  d.damping_beta_s = 0;
+  if (linear) {
+    for (auto& j : d.joints) {
+      const double k = j.stiffness.max_stiffness_nm_per_rad();
+      j.stiffness = JointStiffness{StiffnessLaw::linear, {k, k, k}, {0, 0}};
+    }
+  }
+  const Robot robot(d, default_payload(d, 16));
+  TwinConfig c = quiet_config(1000, 1000);
+  c.servo_bandwidth_hz = 0;
+  c.max_step_s = max_step_s;
+  const std::vector<double> pose = deg({0, -30, 90, 0, 120, 0});
+  Twin twin(robot, c, pose);
+  const double e_rest = twin.energy_j();
+  std::vector<double> q(twin.link_position_rad().begin(), twin.link_position_rad().end());
+  // Deflect every joint by 1–3 mrad (with the piecewise law, J1 and J6 cross their first
+  // threshold).
+  const double kick[] = {1e-3, 2e-3, -3e-3, 1e-3, 2e-3, -1e-3};
+  for (std::size_t i = 0; i < 6; ++i) q[i] += kick[i];
+  twin.set_link_state(q, std::vector<double>(6, 0.0));
+  const double e0 = twin.energy_j();
+  *vibration_energy = e0 - e_rest;
+  double drift = 0;
+  for (int k = 0; k < 1000; ++k) {
+    twin.step(pose);
+    drift = std::max(drift, std::abs(twin.energy_j() - e0));
+  }
+  return drift;
+}
+
+}  // namespace
+
+TEST(TwinPhysics, EnergyIsConservedWithoutDamping) {
+  // Free vibration with all damping off and the motors held: the energy is constant up to the
+  // integrator's error. With linear springs RK4's energy error is of order h⁵ (a 4× smaller
+  // step: ~1000× less drift; measured 2.0e-3 J -> 2.1e-6 J of 0.58 J); the piecewise law's
+  // kinks cost some order, but the drift still falls far faster than the step.
+  double e_vib = 0, e_vib_fine = 0;
+  const double drift = energy_drift(5e-4, true, &e_vib);
+  const double drift_fine = energy_drift(1.25e-4, true, &e_vib_fine);
+  EXPECT_GT(e_vib, 0.1);  // joules stored in the springs: a real vibration
+  EXPECT_LT(drift, 1e-2 * e_vib);
+  EXPECT_LT(drift_fine, 1e-5 * e_vib);
+  EXPECT_LT(drift_fine, drift / 500) << drift << " -> " << drift_fine;
+  const double drift_pw = energy_drift(5e-4, false, &e_vib);
+  const double drift_pw_fine = energy_drift(1.25e-4, false, &e_vib_fine);
+  EXPECT_LT(drift_pw, 1e-2 * e_vib);
+  EXPECT_LT(drift_pw_fine, drift_pw / 10) << drift_pw << " -> " << drift_pw_fine;
+}
+
+TEST(TwinPhysics, AccelerometerIsTheSecondDerivativeOfTheSensorPosition) {
+  // Specific force f = Rᵀ(p̈ − g): p from the forward kinematics of the twin's link angles,
+  // p̈ by the fourth-order central difference at 10 kHz (error (ωT)⁴/90 < 1e-5 even for the
+  // ~1500 rad/s wrist modes the 0.2 s move excites). The linear stiffness law: at the
+  // piecewise law's kinks the jerk jumps and no difference formula is accurate.
+  RobotDescription d = read_robot_description("cr16");
+  for (auto& j : d.joints) {
+    const double k = j.stiffness.stiffness_nm_per_rad[2];
+    j.stiffness = JointStiffness{StiffnessLaw::linear, {k, k, k}, {0, 0}};
+  }
+  const Robot robot(d, default_payload(d, 8));
+  const double rate = 10000;
+  Twin twin(robot, quiet_config(rate, rate), deg({0, 0, 90, 0, 90, 0}));
+  const JointCommand cmd =
+      move(deg({0, 0, 90, 0, 90, 0}), deg({20, -10, 80, 10, 80, 10}), 0.2, rate);
+  std::vector<Eigen::Vector3d> pos;
+  std::vector<Eigen::Matrix3d> rot;
+  std::vector<Eigen::Vector3d> acc;
+  std::vector<double> setpoint(6);
+  for (std::size_t i = 0; i < cmd.time_s.size(); ++i) {
+    for (std::size_t j = 0; j < 6; ++j) setpoint[j] = cmd.position_rad[j][i];
+    ASSERT_EQ(twin.step(setpoint), StepStatus::ok);
+    ASSERT_EQ(twin.sample_time_s().size(), 1u);
+    const auto a = twin.sample_acc_mps2();
+    acc.emplace_back(a[0], a[1], a[2]);
+    const Pose p = robot.tcp_pose(twin.link_position_rad());
+    pos.emplace_back(p.position_m[0], p.position_m[1], p.position_m[2]);
+    rot.push_back(
+        Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(p.rotation.data()));
+  }
+  double worst = 0, scale = 0;
+  for (std::size_t k = 2; k + 2 < pos.size(); ++k) {
+    const Eigen::Vector3d a =
+        (-pos[k + 2] + 16 * pos[k + 1] - 30 * pos[k] + 16 * pos[k - 1] - pos[k - 2]) * rate * rate /
+        12;
+    const Eigen::Vector3d f = rot[k].transpose() * (a + Eigen::Vector3d(0, 0, kStandardGravity));
+    worst = std::max(worst, (f - acc[k]).norm());
+    scale = std::max(scale, a.norm());
+  }
+  EXPECT_GT(scale, 1.0);  // the move accelerates the TCP by more than 1 m/s²
+  EXPECT_LT(worst, 1e-4 * scale) << "worst " << worst << " of " << scale;
+}
+
+TEST(TwinPhysics, RestsAtTheStaticEquilibrium) {
+  const Robot robot = load_robot("cr16", 16);
+  const std::vector<double> pose = deg({0, -90, 0, 0, 90, 0});
+  Twin twin(robot, quiet_config(500, 1000), pose);
+  const StaticState rest = robot.equilibrium(pose);
+  for (int k = 0; k < 250; ++k) twin.step(pose);
+  for (std::size_t i = 0; i < 6; ++i)
+    EXPECT_NEAR(twin.link_position_rad()[i], rest.link_rad[i], 1e-12);
+  // At rest the accelerometer reads +1 g along the world's up axis, seen in the sensor frame.
+  const Pose p = robot.tcp_pose(rest.link_rad);
+  const auto a = twin.sample_acc_mps2();
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(a[static_cast<std::size_t>(i)], p.rotation[6 + i] * kStandardGravity, 1e-9);
+}
+
+// ---- controller -------------------------------------------------------------------------------
+
+TEST(TwinController, ServoJInterpolationReachesEachSetpointAtThePeriodEnd) {
+  const Robot rig = load_robot("rig", 0);
+  TwinConfig c = quiet_config(33, 1000);
+  c.servo_bandwidth_hz = 0;
+  Twin twin(rig, c, std::vector<double>{0.0});
+  EXPECT_NEAR(twin.command_period_s() / twin.step_s(),
+              std::round(twin.command_period_s() / twin.step_s()), 1e-9);
+  EXPECT_LE(twin.step_s(), 5e-4);
+  twin.step(std::vector<double>{0.1});
+  EXPECT_NEAR(twin.motor_position_rad()[0], 0.1, 1e-15);
+  // Half-way through the next period the encoder reads half-way (linear interpolation).
+  twin.step(std::vector<double>{0.3});
+  const auto t = twin.sample_time_s();
+  const auto e = twin.sample_encoder_rad();
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const double alpha = (t[i] - twin.command_period_s()) / twin.command_period_s();
+    EXPECT_NEAR(e[i], 0.1 + 0.2 * alpha, 1e-9);
+  }
+  // Hold: the motor jumps; with a servo it lags and settles.
+  c.interpolation = Interpolation::hold;
+  Twin held(rig, c, std::vector<double>{0.0});
+  held.step(std::vector<double>{0.2});
+  EXPECT_EQ(held.sample_encoder_rad()[0], 0.2);
+  c.servo_bandwidth_hz = 20;
+  Twin servo(rig, c, std::vector<double>{0.0});
+  servo.step(std::vector<double>{0.2});
+  EXPECT_LT(servo.motor_position_rad()[0], 0.2);
+  for (int k = 0; k < 33; ++k) servo.step(std::vector<double>{0.2});
+  EXPECT_NEAR(servo.motor_position_rad()[0], 0.2, 1e-6);
+}
+
+TEST(TwinController, StatusReportsClampedAndRejectedSetpoints) {
+  const Robot robot = load_robot("cr16", 0);
+  Twin twin(robot, quiet_config(500, 1000), std::vector<double>(6, 0.0));
+  EXPECT_EQ(twin.step(std::vector<double>(6, 0.0)), StepStatus::ok);
+  EXPECT_EQ(twin.step(deg({0, 0, 0, 0, 0, 0.5})), StepStatus::ok);
+  EXPECT_EQ(twin.step(deg({0, 0, 170, 0, 0, 0})), StepStatus::clamped);
+  EXPECT_EQ(twin.step(std::vector<double>(5, 0.0)), StepStatus::rejected);
+  EXPECT_EQ(twin.step(deg({0, 0, NAN, 0, 0, 0})), StepStatus::rejected);
+  EXPECT_EQ(to_string(StepStatus::clamped), "clamped");
+}
+
+TEST(TwinController, StepSizeFollowsTheStiffestMode) {
+  // With 16 kg every mode is slow enough for the 0.5 ms cap; unloaded, the wrist roll's
+  // torsion (link 6 alone on a 2e4 Nm/rad spring) needs a smaller step.
+  const std::vector<double> home = deg({0, 0, 90, 0, 90, 0});
+  Twin loaded(load_robot("cr16", 16), quiet_config(500, 1000), home);
+  EXPECT_DOUBLE_EQ(loaded.step_s(), 5e-4);
+  Twin empty(load_robot("cr16", 0), quiet_config(500, 1000), home);
+  EXPECT_LT(empty.step_s(), 5e-4);
+}
+
+// ---- sensors ----------------------------------------------------------------------------------
+
+TEST(TwinSensors, NoiseQuantisationAndClippingFollowTheConfig) {
+  const Robot robot = load_robot("cr16", 0);
+  TwinConfig c;  // the paper's sensor: ±16 g, 0.488 mg/LSB, 26.667 kHz
+  c.seed = test::seed();
+  const std::vector<double> pose(6, 0.0);  // upright, the flange facing −y
+  // At rest the sensor reads +1 g along the world's up axis: R's third row in sensor axes.
+  const Pose p = robot.tcp_pose(robot.equilibrium(pose).link_rad);
+  const Eigen::Vector3d up(p.rotation[6], p.rotation[7], p.rotation[8]);
+  Eigen::Index axis = 0;
+  up.cwiseAbs().maxCoeff(&axis);
+  Twin twin(robot, c, pose);
+  std::vector<std::vector<double>> samples(3);
+  for (int k = 0; k < 100; ++k) {
+    twin.step(pose);
+    const auto a = twin.sample_acc_mps2();
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      const double codes = a[i] / c.accelerometer.resolution_mps2;
+      ASSERT_NEAR(codes, std::round(codes), 1e-6);
+      samples[i % 3].push_back(a[i]);
+    }
+  }
+  EXPECT_NEAR(static_cast<double>(samples[0].size()), 0.2 * 26667, 2);
+  // Noise σ = density √(rate/2) plus the quantisation's LSB²/12.
+  const double sigma = std::sqrt(std::pow(c.accelerometer.noise_std_mps2(), 2) +
+                                 std::pow(c.accelerometer.resolution_mps2, 2) / 12);
+  for (std::size_t a = 0; a < 3; ++a) {
+    const auto& z = samples[a];
+    const auto n = static_cast<double>(z.size());
+    double mean = 0, var = 0;
+    for (double v : z) mean += v / n;
+    for (double v : z) var += (v - mean) * (v - mean) / (n - 1);
+    EXPECT_NEAR(mean, up[static_cast<Eigen::Index>(a)] * kStandardGravity,
+                5 * sigma / std::sqrt(n));
+    EXPECT_NEAR(std::sqrt(var), sigma, 0.05 * sigma);
+  }
+  // A ±0.5 g range clips the 1 g axis at its full scale.
+  c.accelerometer.range_mps2 = 0.5 * kStandardGravity;
+  c.accelerometer.noise_density_mps2_per_sqrt_hz = 0;
+  Twin clipped(robot, c, pose);
+  clipped.step(pose);
+  const double full = std::floor(c.accelerometer.range_mps2 / c.accelerometer.resolution_mps2) *
+                      c.accelerometer.resolution_mps2;
+  EXPECT_DOUBLE_EQ(clipped.sample_acc_mps2()[static_cast<std::size_t>(axis)],
+                   std::copysign(full, up[axis]));
+}
+
+TEST(TwinSensors, SameSeedSameLog) {
+  const Robot rig = load_robot("rig", 0);
+  const JointCommand cmd = move({0.0}, {0.2}, 0.2, 125);
+  TwinConfig c;
+  c.command_rate_hz = 125;
+  c.seed = test::seed();
+  const SimulationLog a = simulate(rig, c, cmd, 0.1);
+  const SimulationLog b = simulate(rig, c, cmd, 0.1);
+  EXPECT_EQ(a, b);
+  c.seed += 1;
+  const SimulationLog other = simulate(rig, c, cmd, 0.1);
+  EXPECT_NE(a.acc_mps2, other.acc_mps2);
+  EXPECT_EQ(a.encoder_rad, other.encoder_rad);  // the noise is the accelerometer's only
+}
+
+// ---- real time ---------------------------------------------------------------------------------
+
+namespace {
+std::atomic<long> g_mujoco_allocations{0};
+void* mujoco_counted_malloc(std::size_t n) {
+  g_mujoco_allocations.fetch_add(1);
+  return std::malloc(n);
+}
+}  // namespace
+
+TEST(TwinRealTime, StepAllocatesNothing) {
+  const Robot robot = load_robot("cr16", 16);
+  Twin twin(robot, TwinConfig{}, deg({0, 0, 90, 0, 90, 0}));
+  std::vector<double> setpoint = deg({0, 0, 90, 0, 90, 0});
+  auto* const previous = mju_user_malloc;
+  mju_user_malloc = mujoco_counted_malloc;
+  g_allocations = 0;
+  g_mujoco_allocations = 0;
+  g_counting = true;
+  double sink = 0;
+  for (int k = 0; k < 200; ++k) {
+    setpoint[1] = 0.1 * std::sin(0.01 * k);
+    sink += static_cast<double>(twin.step(setpoint));
+    sink += twin.sample_acc_mps2()[0] + twin.energy_j();
+  }
+  g_counting = false;
+  mju_user_malloc = previous;
+  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(g_mujoco_allocations.load(), 0);
+  EXPECT_TRUE(std::isfinite(sink));
+  // The counter works: a vector allocates.
+  g_counting = true;
+  std::vector<double>* v = new std::vector<double>(10);
+  g_counting = false;
+  delete v;
+  EXPECT_GE(g_allocations.load(), 1);
+}
+
+// ---- simulate() and bad input ------------------------------------------------------------------
+
+TEST(TwinSimulate, LogCoversTheCommandAndTheSettleTime) {
+  const Robot rig = load_robot("rig", 0);
+  JointCommand cmd = move({0.0}, {0.3}, 0.5, 100);
+  for (double& t : cmd.time_s) t += 10;  // any clock
+  TwinConfig c;
+  c.command_rate_hz = 125;
+  c.accelerometer.sample_rate_hz = 2000;
+  const SimulationLog log = simulate(rig, c, cmd, 1.0);
+  EXPECT_NEAR(log.time_s.front(), 10 + 1 / 2000.0, 1e-9);
+  EXPECT_GE(log.time_s.back(), 11.5 - 1e-9);
+  EXPECT_LT(log.time_s.back(), 11.5 + 1 / 125.0 + 1e-9);
+  EXPECT_NEAR(static_cast<double>(log.rows()), 1.5 * 2000, 2000 / 125.0 + 1);
+  EXPECT_EQ(log.command_rad.size(), 1u);
+  EXPECT_NEAR(log.command_rad[0].back(), 0.3, 1e-15);
+  EXPECT_NEAR(log.encoder_rad[0].back(), 0.3, c.encoder_resolution_rad);
+}
+
+TEST(TwinSimulate, BadInputIsRejected) {
+  const Robot robot = load_robot("cr16", 0);
+  JointCommand good = move(std::vector<double>(6, 0.0), deg({10, 0, 0, 0, 0, 0}), 0.1, 100);
+  TwinConfig c;
+  EXPECT_NO_THROW((void)simulate(robot, quiet_config(100, 100), good, 0.0));
+
+  JointCommand five = good;
+  five.position_rad.pop_back();
+  try {
+    (void)simulate(robot, c, five, 1.0, "traj.csv");
+    FAIL() << "no error";
+  } catch (const InvalidData& e) {
+    EXPECT_EQ(
+        std::string(e.what()).rfind("traj.csv has 5 joint columns, robot 'cr16' has 6 motors", 0),
+        0u)
+        << e.what();
+  }
+  JointCommand backwards = good;
+  backwards.time_s[3] = backwards.time_s[2];
+  EXPECT_THROW((void)simulate(robot, c, backwards, 1.0), InvalidData);
+  JointCommand outside = good;
+  outside.position_rad[2][4] = 3.0;  // J3 beyond 160°
+  EXPECT_THROW((void)simulate(robot, c, outside, 1.0), InvalidData);
+  JointCommand ragged = good;
+  ragged.position_rad[1].pop_back();
+  EXPECT_THROW((void)simulate(robot, c, ragged, 1.0), InvalidData);
+  EXPECT_THROW((void)simulate(robot, c, JointCommand{{}, std::vector<std::vector<double>>(6)}, 1.0),
+               InvalidData);
+  EXPECT_THROW((void)simulate(robot, c, good, -1.0), InvalidArgument);
+
+  auto bad = [&](auto edit) {
+    TwinConfig b;
+    edit(b);
+    EXPECT_THROW((void)Twin(robot, b, std::vector<double>(6, 0.0)), InvalidArgument)
+        << b.to_string();
+  };
+  bad([](TwinConfig& b) { b.command_rate_hz = 0; });
+  bad([](TwinConfig& b) { b.command_rate_hz = NAN; });
+  bad([](TwinConfig& b) { b.max_step_s = 1e-3; });
+  bad([](TwinConfig& b) { b.servo_bandwidth_hz = -1; });
+  bad([](TwinConfig& b) { b.accelerometer.sample_rate_hz = 0; });
+  bad([](TwinConfig& b) { b.accelerometer.range_mps2 = -1; });
+  bad([](TwinConfig& b) { b.accelerometer.noise_density_mps2_per_sqrt_hz = -1; });
+  bad([](TwinConfig& b) { b.encoder_resolution_rad = -1; });
+  EXPECT_THROW((void)Twin(robot, c, deg({0, 0, 170, 0, 0, 0})), InvalidArgument);
+  EXPECT_THROW((void)Twin(robot, c, std::vector<double>(3, 0.0)), InvalidArgument);
+  Twin twin(robot, c, std::vector<double>(6, 0.0));
+  EXPECT_THROW(twin.set_link_state(std::vector<double>(5, 0.0), std::vector<double>(6, 0.0)),
+               InvalidArgument);
+}
