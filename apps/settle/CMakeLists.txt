@@ -2,8 +2,10 @@ add_executable(settle_cli
   main.cpp
   cli.cpp
   cmd_design.cpp
+  cmd_modes.cpp
+  cmd_simulate.cpp
   svg_plot.cpp
 )
 set_target_properties(settle_cli PROPERTIES OUTPUT_NAME settle RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-target_link_libraries(settle_cli PRIVATE settle::core settle::io CLI11::CLI11)
+target_link_libraries(settle_cli PRIVATE settle::core settle::io settle::twin nlohmann_json::nlohmann_json CLI11::CLI11)
 settle_warnings(settle_cli)
