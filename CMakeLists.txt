@@ -62,7 +62,7 @@ add_library(settle_robot STATIC src/robot.cpp)
 add_library(settle::robot ALIAS settle_robot)
 target_link_libraries(settle_robot PUBLIC settle_core PRIVATE settle::mujoco nlohmann_json::nlohmann_json)
 # Robot descriptions are found at run time here unless $SETTLE_DATA_DIR says otherwise.
-target_compile_definitions(settle_robot PRIVATE SETTLE_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+target_compile_definitions(settle_robot PRIVATE SETTLE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 settle_warnings(settle_robot)
 
 # settle::twin: the time-domain digital twin.

@@ -330,6 +330,21 @@ double ElasticMode::omega_rad_s() const {
   return 2.0 * std::numbers::pi * frequency_hz;
 }
 
+std::string ElasticMode::to_string() const {
+  std::string s = "ElasticMode{" + format_number(frequency_hz) + ", " +
+                  format_number(damping_ratio) + ", {" + format_number(tcp_direction[0]) + ", " +
+                  format_number(tcp_direction[1]) + ", " + format_number(tcp_direction[2]) + "}, {";
+  for (std::size_t i = 0; i < joint_shape.size(); ++i) {
+    s += (i ? ", " : "") + format_number(joint_shape[i]);
+  }
+  return s + "}}";
+}
+
+std::string JointLimit::to_string() const {
+  return "JointLimit{" + format_number(lower_rad) + ", " + format_number(upper_rad) + ", " +
+         format_number(max_speed_rad_s) + "}";
+}
+
 Mode ElasticMode::to_mode() const {
   Mode m{frequency_hz, damping_ratio};
   m.validate("elastic mode");

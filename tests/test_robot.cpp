@@ -492,4 +492,9 @@ TEST(RobotModes, PayloadMassEntersTheModel) {
   EXPECT_NEAR(m1 - m0, 0.03 + 8 * (0.03 * 0.03 + 0.02 * 0.02), 1e-12);
   EXPECT_EQ(default_payload(d, 16).mass_kg, 16);
   EXPECT_EQ(Payload{}.to_string(), "Payload{0, {0, 0, 0}, {0, 0, 0}}");
+  EXPECT_EQ((JointLimit{-1, 1, 2}.to_string()), "JointLimit{-1, 1, 2}");
+  EXPECT_EQ((ElasticMode{2, 0.01, {0, 1, 0}, {1, 0.5}}.to_string()),
+            "ElasticMode{2, 0.01, {0, 1, 0}, {1, 0.5}}");
+  EXPECT_EQ((ElasticMode{2, 0.01, {}, {}}.to_mode()), (Mode{2, 0.01}));
+  EXPECT_THROW((void)(ElasticMode{2, 1.5, {}, {}}.to_mode()), InvalidArgument);
 }

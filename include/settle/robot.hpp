@@ -191,6 +191,8 @@ struct JointLimit {
   double upper_rad = 0.0;
   /// Maximum speed [rad/s].
   double max_speed_rad_s = 0.0;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const JointLimit&, const JointLimit&) = default;
 };
 
@@ -227,6 +229,8 @@ struct ElasticMode {
   [[nodiscard]] double omega_rad_s() const;
   /// The mode as a settle::Mode (throws InvalidArgument when overdamped).
   [[nodiscard]] Mode to_mode() const;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const ElasticMode&, const ElasticMode&) = default;
 };
 
