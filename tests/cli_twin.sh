@@ -7,6 +7,9 @@ settle=$1
 fail=0
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
+# Debian's interpreter starts in milliseconds; a pyenv shim takes most of a second.
+py=/usr/bin/python3
+[ -x "$py" ] || py=python3
 
 expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
   local want=$1 what=$2; shift 3
@@ -20,7 +23,7 @@ expect_in() {  # expect_in FILE TEXT DESCRIPTION
   if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in output:"; cat "$1"; fail=1; fi
 }
 check_json() {  # check_json FILE PYTHON-EXPRESSION DESCRIPTION (j is the document)
-  if ! python3 -c "import json,sys; j=json.load(open('$1')); sys.exit(0 if ($2) else 1)"; then
+  if ! "$py" -c "import json,sys; j=json.load(open('$1')); sys.exit(0 if ($2) else 1)"; then
     echo "FAIL: $3: $2"; cat "$1"; fail=1
   fi
 }
@@ -36,7 +39,7 @@ check_json "$tmp/loaded.json" "7 <= j['modes'][0]['frequency_hz'] <= 13" "16 kg 
 check_json "$tmp/loaded.json" "all(a['frequency_hz'] <= b['frequency_hz'] for a, b in zip(j['modes'], j['modes'][1:]))" "modes ascending"
 check_json "$tmp/loaded.json" "abs(sum(c*c for c in j['modes'][0]['tcp_direction']) - 1) < 1e-9" "unit TCP direction"
 expect_code 0 "modes cr16 unloaded" -- modes --robot cr16 --payload-kg 0 --pose-deg 0,-30,90,0,120,0 --format json
-python3 -c "import json; a=json.load(open('$tmp/loaded.json')); b=json.load(open('$tmp/out')); exit(0 if b['modes'][0]['frequency_hz'] > 1.3*a['modes'][0]['frequency_hz'] else 1)" \
+"$py" -c "import json; a=json.load(open('$tmp/loaded.json')); b=json.load(open('$tmp/out')); exit(0 if b['modes'][0]['frequency_hz'] > 1.3*a['modes'][0]['frequency_hz'] else 1)" \
   || { echo "FAIL: unloaded first mode not clearly higher"; fail=1; }
 expect_code 0 "modes rig" -- modes --robot rig --format json
 check_json "$tmp/out" "abs(j['modes'][0]['omega_rad_s'] - 17.872) < 0.005 * 17.872" "rig first mode 17.872 rad/s"
@@ -70,7 +73,7 @@ expect_in "$tmp/header" "time_s,motor_cmd,motor,acc_x,acc_y,acc_z" "log columns"
 rows=$(($(wc -l <"$tmp/log.csv") - 1))
 [ "$rows" -ge 1600 ] && [ "$rows" -le 1620 ] || { echo "FAIL: log has $rows rows, expected ~1600 (0.8 s at 2 kHz)"; fail=1; }
 last=$(tail -1 "$tmp/log.csv" | cut -d, -f1)
-python3 -c "exit(0 if 0.8 <= $last < 0.81 else 1)" || { echo "FAIL: log ends at $last s, expected 0.8 (0.3 s + --settle-s 0.5)"; fail=1; }
+"$py" -c "exit(0 if 0.8 <= $last < 0.81 else 1)" || { echo "FAIL: log ends at $last s, expected 0.8 (0.3 s + --settle-s 0.5)"; fail=1; }
 "$settle" simulate --robot rig --trajectory "$tmp/swing.csv" -o "$tmp/log2.csv" --accel-rate-hz 2000 --command-rate-hz 125 --settle-s 0.5 --seed 7
 cmp -s "$tmp/log.csv" "$tmp/log2.csv" || { echo "FAIL: same seed, different logs"; fail=1; }
 "$settle" simulate --robot rig --trajectory "$tmp/swing.csv" -o "$tmp/log3.csv" --accel-rate-hz 2000 --command-rate-hz 125 --settle-s 0.5 --seed 8
