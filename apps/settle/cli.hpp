@@ -47,6 +47,8 @@ void register_design(CLI::App& app);
 void register_sensitivity(CLI::App& app);
 void register_fit(CLI::App& app);
 void register_predict(CLI::App& app);
+void register_modes(CLI::App& app);
+void register_simulate(CLI::App& app);
 
 /// Writes text to a file atomically or, for "-" or empty, to stdout.
 void write_output(const std::string& path, const std::string& content);

@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
   register_sensitivity(app);
   register_fit(app);
   register_predict(app);
+  register_modes(app);
+  register_simulate(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
