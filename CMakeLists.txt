@@ -42,6 +42,8 @@ add_library(settle_core STATIC
   src/design.cpp
   src/design_ei.cpp
   src/design_si.cpp
+  src/trajectory.cpp
+  src/streaming.cpp
 )
 add_library(settle::core ALIAS settle_core)
 target_include_directories(settle_core PUBLIC
