@@ -20,6 +20,11 @@ constexpr double kMaxShapedValues = 1e8;
 // Profile phases shorter than this [s] (a cruise of rounding-error length) are dropped: they
 // would give samples closer than the time axis can order.
 constexpr double kMinPhase_s = 1e-12;
+// Below this interval [s] the Hermite form is ill-conditioned: its acceleration divides the
+// rounding error of p1 − p0 (ε|p|) by h², 4e-6 rad/s² at 0.1 ms for |p| ≈ 3 rad. There the
+// interval is evaluated as the Taylor polynomial of its start, whose coefficients come from
+// the stored derivatives (exact for the constant-jerk phases of a planned profile).
+constexpr double kTaylorBelow_s = 1e-4;
 
 std::string list(const std::vector<double>& v) {
   std::string s = "{";
@@ -255,6 +260,21 @@ class Interpolant {
 
   [[nodiscard]] Quintic piece(std::size_t j, std::size_t i) const {
     const auto& ts = t_.time_s;
+    const double h = ts[i + 1] - ts[i];
+    if (h < kTaylorBelow_s) {
+      Quintic q;
+      q.h = h;
+      const double p0 = t_.positions_rad[j][i], v0 = t_.velocities_rad_s[j][i];
+      if (t_.interpolation == Interpolation::cubic) {
+        // Constant acceleration (v1 − v0)/h.
+        q.c = {p0, h * v0, 0.5 * h * (t_.velocities_rad_s[j][i + 1] - v0), 0.0, 0.0, 0.0};
+      } else {
+        // Constant jerk (a1 − a0)/h.
+        const double a0 = t_.accelerations_rad_s2[j][i], a1 = t_.accelerations_rad_s2[j][i + 1];
+        q.c = {p0, h * v0, 0.5 * h * h * a0, h * h * (a1 - a0) / 6.0, 0.0, 0.0};
+      }
+      return q;
+    }
     if (t_.interpolation == Interpolation::cubic) {
       return cubic(ts[i + 1] - ts[i], t_.positions_rad[j][i], t_.velocities_rad_s[j][i],
                    t_.positions_rad[j][i + 1], t_.velocities_rad_s[j][i + 1]);

@@ -18,3 +18,10 @@ gtest_discover_tests(settle_tests DISCOVERY_TIMEOUT 60)
 
 # The command-line contract, exercised through the real executable.
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh $<TARGET_FILE:settle_cli>)
+
+# The streaming filter's tests replace the global operator new (to count allocations), so
+# they get a binary of their own.
+add_executable(settle_streaming_tests test_streaming.cpp)
+target_link_libraries(settle_streaming_tests PRIVATE settle::core GTest::gtest_main)
+settle_warnings(settle_streaming_tests)
+gtest_discover_tests(settle_streaming_tests DISCOVERY_TIMEOUT 60)

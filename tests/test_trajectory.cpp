@@ -333,19 +333,16 @@ TEST(Plan, RandomMovesRespectLimitsAndStayOnTheLine) {
     EXPECT_NEAR(use, 1.0, 1e-9) << rep;
     // A straight line in joint space: every joint at the same fraction of its distance.
     const JointTrajectory grid = resample(tr, 250.0);
-    std::size_t lead = 0;
-    while (lead < 6 && to[lead] == from[lead]) ++lead;
-    for (std::size_t k = 0; k < grid.samples() && lead < 6; ++k) {
+    std::size_t lead = 0;  // the joint that moves furthest gives the path parameter
+    for (std::size_t j = 1; j < 6; ++j) {
+      if (std::abs(to[j] - from[j]) > std::abs(to[lead] - from[lead])) lead = j;
+    }
+    for (std::size_t k = 0; k < grid.samples() && to[lead] != from[lead]; ++k) {
       const double s0 = (grid.positions_rad[lead][k] - from[lead]) / (to[lead] - from[lead]);
       EXPECT_GE(s0, -1e-12);
       EXPECT_LE(s0, 1 + 1e-12);
-      for (std::size_t j = 0; j < 6; ++j) {
-        if (to[j] == from[j]) {
-          EXPECT_EQ(grid.positions_rad[j][k], from[j]);
-        } else {
-          EXPECT_NEAR((grid.positions_rad[j][k] - from[j]) / (to[j] - from[j]), s0, 1e-12);
-        }
-      }
+      for (std::size_t j = 0; j < 6; ++j)
+        EXPECT_NEAR(grid.positions_rad[j][k], from[j] + s0 * (to[j] - from[j]), 1e-12);
     }
   }
 }
@@ -489,7 +486,8 @@ TEST(Shape, EvaluatesExactlyAtShiftedTimes) {
         }
         EXPECT_NEAR(r.trajectory.positions_rad[j][k], p, 1e-12);
         EXPECT_NEAR(r.trajectory.velocities_rad_s[j][k], v, 1e-11);
-        EXPECT_NEAR(r.trajectory.accelerations_rad_s2[j][k], a, 1e-9);
+        // Accelerations of the Hermite form carry ε|p|/h² of rounding (1e-8 at h = 1 ms).
+        EXPECT_NEAR(r.trajectory.accelerations_rad_s2[j][k], a, 1e-7);
       }
     }
     EXPECT_EQ(r.trajectory.positions_rad[0].back(), 1.3);
@@ -684,35 +682,44 @@ TEST(ShapePlant, ResidualAtAndOffTheDesignMode) {
 // ---------------------------------------------------------------------------------------------
 // Per-segment shapers
 
-// Switching shapers at every arrival of a multi-stop path: the superposed command never steps
-// further between samples than the unshaped one and ends exactly; the usual gather form,
+// Switching shapers at every arrival of a multi-stop path. When each stop lasts at least as
+// long as the shaper of the move that ends there, the shaped moves do not overlap and the
+// superposed command never steps further between samples than the unshaped one; without a
+// stop they may overlap (their steps add, which can exceed the unshaped step when shapers are
+// longer than the braking), but nothing jumps. It always ends exactly. The usual gather form,
 // switched at the same instants, jumps (NOTES §3).
 TEST(ShapeSegments, SwitchingNeverJumpsAndEndsExactly) {
   std::mt19937_64 rng(test::seed());
   std::uniform_real_distribution<double> pos(-60.0, 60.0), f(4.0, 12.0), z(0.0, 0.1),
-      dwell(0.0, 0.3);
+      extra(0.0, 0.2);
   double worst_gather = 0.0;
-  for (int rep = 0; rep < 12; ++rep) {
+  for (int rep = 0; rep < 24; ++rep) {
     const double rate = rep % 2 ? 1000.0 : 125.0;
-    PathRequest req;
+    const bool overlap = rep < 8;
     const std::size_t stops = 3 + static_cast<std::size_t>(rep % 3);
+    std::vector<Shaper> shapers;
+    PathRequest req;
     for (std::size_t w = 0; w < stops; ++w) {
       std::vector<double> q(6);
       for (double& x : q) x = pos(rng) * kDeg;
       req.waypoints_rad.push_back(q);
+      if (w + 1 == stops) break;
+      DesignRequest d;
+      d.kind = w % 2 ? ShaperKind::zvd : ShaperKind::zv;
+      d.modes = {{f(rng), z(rng)}};
+      d.sample_rate_hz = rate;
+      shapers.push_back(design(d));
+      if (!overlap) req.dwell_s = std::max(req.dwell_s, shapers.back().duration_s());
     }
-    req.dwell_s = rep < 4 ? 0.0 : dwell(rng);
+    if (!overlap) req.dwell_s += extra(rng);
     req.profile = rep % 3 ? Profile::scurve : Profile::trapezoid;
     const PlannedPath path = plan_path(req);
     std::vector<SegmentShaper> segs;
     for (std::size_t m = 0; m + 1 < stops; ++m) {
-      DesignRequest d;
-      d.kind = m % 2 ? ShaperKind::zvd : ShaperKind::zv;
-      d.modes = {{f(rng), z(rng)}};
-      d.sample_rate_hz = rate;
       // Switch at the previous arrival (the earliest instant the next move's increment can
       // begin), while the previous shaped move is still ringing out.
-      segs.push_back({m == 0 ? path.departure_times_s[0] : path.arrival_times_s[m - 1], design(d)});
+      segs.push_back(
+          {m == 0 ? path.departure_times_s[0] : path.arrival_times_s[m - 1], shapers[m]});
     }
     ShapeOptions o;
     o.sample_rate_hz = rate;
@@ -729,8 +736,12 @@ TEST(ShapeSegments, SwitchingNeverJumpsAndEndsExactly) {
     }
     for (std::size_t j = 0; j < 6; ++j) {
       const double step_unshaped = max_step(unshaped.positions_rad[j]);
-      EXPECT_LE(max_step(r.trajectory.positions_rad[j]), step_unshaped * (1 + 1e-12))
-          << "rep " << rep << " joint " << j;
+      const double step_shaped = max_step(r.trajectory.positions_rad[j]);
+      if (overlap) {
+        EXPECT_LE(step_shaped, 2 * step_unshaped) << "rep " << rep << " joint " << j;
+      } else {
+        EXPECT_LE(step_shaped, step_unshaped * (1 + 1e-12)) << "rep " << rep << " joint " << j;
+      }
       EXPECT_EQ(r.trajectory.positions_rad[j].back(), req.waypoints_rad.back()[j]);
       // The gather form y(t) = Σ A_i q(t − t_i) with the shaper of the segment t falls in.
       std::vector<double> gather;
@@ -745,5 +756,5 @@ TEST(ShapeSegments, SwitchingNeverJumpsAndEndsExactly) {
       worst_gather = std::max(worst_gather, max_step(gather) / step_unshaped);
     }
   }
-  EXPECT_GT(worst_gather, 1.5) << "the gather form should jump at a switch";
+  EXPECT_GT(worst_gather, 3.0) << "the gather form should jump at a switch";
 }

@@ -288,8 +288,12 @@ ShapeResult shape(const JointTrajectory& trajectory, const Shaper& shaper,
 /// Shapes each segment's increment with its own shaper and superposes them:
 /// y(t) = q(t₀) + Σ_s Σ_i A_{s,i} Δ_s(t − t_{s,i}), Δ_s(τ) = q(clamp(τ, b_s, b_{s+1})) − q(b_s).
 /// Every term is continuous, so nothing jumps at a switch; the increments sum to the whole
-/// motion, so the final position is exact. Throws InvalidArgument as shape() does, and for no
-/// segments or start times that do not strictly increase.
+/// motion, so the final position is exact. When each stop lasts at least the duration of the
+/// shaper of the move that ends there, the shaped moves do not overlap and, for positive
+/// shapers, the shaped command never steps further between samples than the unshaped one;
+/// shorter stops let a long shaper's tail overlap the next move, whose steps then add.
+/// Throws InvalidArgument as shape() does, and for no segments or start times that do not
+/// strictly increase.
 ShapeResult shape(const JointTrajectory& trajectory, std::span<const SegmentShaper> segments,
                   const ShapeOptions& options = {});
 
