@@ -53,7 +53,7 @@ target_link_libraries(settle_core PUBLIC Eigen3::Eigen)
 settle_warnings(settle_core)
 
 # settle::io: CSV and JSON readers and writers.
-add_library(settle_io STATIC src/io.cpp)
+add_library(settle_io STATIC src/io.cpp src/trajectory_io.cpp)
 add_library(settle::io ALIAS settle_io)
 target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohmann_json)
 settle_warnings(settle_io)

@@ -472,19 +472,28 @@ std::vector<double> output_times(const JointTrajectory& in, const ShapeOptions& 
   }
   const auto& ts = in.time_s;
   if (ts.size() == 1) return ts;  // a single sample at rest: nothing to extend
-  const double h_first = ts[1] - ts[0];
-  const double h_last = ts[ts.size() - 1] - ts[ts.size() - 2];
+  // A uniform input continues its own grid t_0 + k h (no accumulated rounding); any other
+  // continues at its first and last spacing.
+  const bool uniform = is_uniform(in);
+  const double h_mean = (ts.back() - ts.front()) / static_cast<double>(ts.size() - 1);
+  const double h_first = uniform ? h_mean : ts[1] - ts[0];
+  const double h_last = uniform ? h_mean : ts[ts.size() - 1] - ts[ts.size() - 2];
   const double before = first_shift < 0.0 ? std::ceil(-first_shift / h_first) : 0.0;
-  const double after = last_shift > 0.0 ? std::ceil(last_shift / h_last) : 0.0;
+  const double after = last_shift > 0.0 ? std::ceil(last_shift / h_last) + 1.0 : 0.0;
   if (!((before + after + static_cast<double>(ts.size())) * joints <= kMaxShapedValues)) {
     throw InvalidArgument("shaping would give more than 1e8 values; resample the input first");
   }
-  for (auto m = static_cast<long long>(before); m >= 1; --m)
-    times.push_back(ts.front() - static_cast<double>(m) * h_first);
+  const auto last = static_cast<double>(ts.size() - 1);
+  auto grid = [&](double k) { return ts.front() + k * h_mean; };
+  for (auto m = static_cast<long long>(before); m >= 1; --m) {
+    times.push_back(uniform ? grid(-static_cast<double>(m))
+                            : ts.front() - static_cast<double>(m) * h_first);
+  }
   times.insert(times.end(), ts.begin(), ts.end());
-  for (long long m = 1; m <= static_cast<long long>(after); ++m)
-    times.push_back(ts.back() + static_cast<double>(m) * h_last);
-  while (times.back() < end) times.push_back(times.back() + h_last);
+  for (long long m = 1; times.back() < end; ++m) {
+    times.push_back(uniform ? grid(last + static_cast<double>(m))
+                            : ts.back() + static_cast<double>(m) * h_last);
+  }
   return times;
 }
 

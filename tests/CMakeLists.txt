@@ -25,3 +25,6 @@ add_executable(settle_streaming_tests test_streaming.cpp)
 target_link_libraries(settle_streaming_tests PRIVATE settle::core GTest::gtest_main)
 settle_warnings(settle_streaming_tests)
 gtest_discover_tests(settle_streaming_tests DISCOVERY_TIMEOUT 60)
+
+# settle trajectory and settle shape, through the real executable.
+add_test(NAME cli_shape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_shape.sh $<TARGET_FILE:settle_cli>)

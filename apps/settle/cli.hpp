@@ -45,6 +45,8 @@ DesignRequest to_design_request(const ShaperOptions& options);
 using Register = std::function<void(CLI::App&)>;
 void register_design(CLI::App& app);
 void register_sensitivity(CLI::App& app);
+void register_shape(CLI::App& app);
+void register_trajectory(CLI::App& app);
 
 /// Writes text to a file atomically or, for "-" or empty, to stdout.
 void write_output(const std::string& path, const std::string& content);

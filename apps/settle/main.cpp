@@ -16,6 +16,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   register_design(app);
   register_sensitivity(app);
+  register_shape(app);
+  register_trajectory(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -1,0 +1,102 @@
+// settle shape: input-shape a joint trajectory CSV.
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include "cli.hpp"
+#include "settle/error.hpp"
+#include "settle/trajectory_io.hpp"
+#include "trajectory_output.hpp"
+
+namespace settle::cli {
+namespace {
+
+struct ShapeArgs {
+  std::string input;
+  std::string output;
+  ShaperOptions shaper;
+  bool centre_delay = false;
+  bool quiet = false;
+  TrajectoryFormat format = TrajectoryFormat::csv;
+};
+
+// A uniform input is a command stream: a mode at or above its Nyquist frequency cannot be
+// represented by it, and shaping it there would be meaningless. (With --sample-rate-hz the
+// design itself refuses such a mode, as `settle design` does.)
+void check_input_rate(const JointTrajectory& t, const DesignRequest& request,
+                      const std::string& source) {
+  if (request.sample_rate_hz > 0.0 || t.samples() < 2 || !is_uniform(t)) return;
+  const double spacing = (t.end_time_s() - t.start_time_s()) / static_cast<double>(t.samples() - 1);
+  const double rate = 1.0 / spacing;
+  for (const Mode& m : request.modes) {
+    if (m.frequency_hz >= 0.5 * rate) {
+      throw InvalidData(source + ": its samples are " + format_number(spacing) + " s apart (" +
+                        format_number(rate) + " Hz), a command rate that cannot represent the " +
+                        format_number(m.frequency_hz) + " Hz mode (Nyquist " +
+                        format_number(0.5 * rate) + " Hz); give --sample-rate-hz above " +
+                        format_number(2 * m.frequency_hz) + " to resample it");
+    }
+  }
+}
+
+std::string report(const ShapeResult& r, const Shaper& s) {
+  char line[200];
+  std::snprintf(line, sizeof line, "settle shape: %s, %zu impulses, duration %.6f s%s\n",
+                s.name.c_str(), s.impulses.size(), s.duration_s(),
+                r.within_unshaped_peaks ? "" : " (shaped peaks exceed the unshaped ones)");
+  std::string out = line;
+  out += "  joint         peak velocity [rad/s]    peak accel [rad/s^2]      peak jerk [rad/s^3]\n";
+  out += "                unshaped -> shaped       unshaped -> shaped        unshaped -> shaped\n";
+  for (std::size_t j = 0; j < r.trajectory.joints(); ++j) {
+    std::snprintf(
+        line, sizeof line, "  %-10s %10.4f -> %-10.4f %10.4f -> %-10.4f %11.3f -> %-11.3f\n",
+        r.trajectory.joint_names[j].c_str(), r.unshaped.velocity_rad_s[j],
+        r.shaped.velocity_rad_s[j], r.unshaped.acceleration_rad_s2[j],
+        r.shaped.acceleration_rad_s2[j], r.unshaped.jerk_rad_s3[j], r.shaped.jerk_rad_s3[j]);
+    out += line;
+  }
+  return out;
+}
+
+}  // namespace
+
+void register_shape(CLI::App& app) {
+  auto a = std::make_shared<ShapeArgs>();
+  auto* cmd = app.add_subcommand(
+      "shape",
+      "Input-shape a joint trajectory: every joint becomes sum_i A_i q(t - t_i), evaluated\n"
+      "exactly at the shifted times. IN.csv: header time_s,<joint>,… with times [s] strictly\n"
+      "increasing (uniform or not) and positions [rad]; '-' reads stdin. The output keeps the\n"
+      "column names, starts and ends exactly at the input's first and last positions, and is\n"
+      "written atomically (nothing is left behind on failure). Without --sample-rate-hz the\n"
+      "output keeps the input's times, extended by the shaper's duration; with it the input\n"
+      "is resampled to that command rate and the shaper is designed on its grid. Peak speed,\n"
+      "acceleration and jerk before and after go to stderr.");
+  cmd->add_option("input", a->input, "Trajectory CSV to shape ('-' for stdin)")->required();
+  cmd->add_option("-o,--output", a->output, "Output file (default: stdout)");
+  add_shaper_options(*cmd, a->shaper, /*required_shaper=*/false);
+  cmd->add_flag("--centre-delay", a->centre_delay,
+                "Advance the shaped motion by the shaper's centroid (zero mean lag; offline use)");
+  cmd->add_flag("-q,--quiet", a->quiet, "Do not print the peak report");
+  add_trajectory_format_option(*cmd, a->format);
+  cmd->callback([a] {
+    if (a->shaper.shaper.empty()) {
+      throw InvalidArgument(
+          "shape needs --shaper NAME and the mode to shape (--frequency-hz F --damping Z, or "
+          "--mode F:Z)");
+    }
+    const DesignRequest request = to_design_request(a->shaper);
+    const JointTrajectory input = read_trajectory_csv(a->input);
+    check_input_rate(input, request, a->input == "-" ? "<stdin>" : a->input);
+    const Shaper shaper = design(request);
+    ShapeOptions options;
+    options.sample_rate_hz = request.sample_rate_hz;
+    options.centre_delay = a->centre_delay;
+    const ShapeResult result = shape(input, shaper, options);
+    write_output(a->output, format_trajectory(result.trajectory, a->format));
+    if (!a->quiet) std::cerr << report(result, shaper);
+  });
+}
+
+}  // namespace settle::cli
