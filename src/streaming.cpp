@@ -15,7 +15,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
+#include <utility>
 
 #include "settle/error.hpp"
 
@@ -29,7 +31,70 @@ std::int64_t clamp_index(std::int64_t j, std::int64_t lo, std::int64_t hi) {
   return j < lo ? lo : (j > hi ? hi : j);
 }
 
+// The fast path for one segment: stores the input of tick k, then
+// y = q[k − d_last] + Σ_{i < last} A_i (q[k − d_i] − q[k − d_last]). N = 0 is the generic
+// joint count. For the common counts N is fixed and the joints are processed as pairs of
+// doubles in GCC/Clang vector types: left to itself the compiler vectorises across impulses
+// instead, with a shuffle per load, at twice the cost.
+using Pair = double __attribute__((vector_size(16)));
+
+inline Pair load_pair(const double* p) noexcept {
+  Pair v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
 }  // namespace
+
+// The fast path for one segment: stores the input of tick k, then
+// y = q[k − d_last] + Σ_{i < last} A_i (q[k − d_i] − q[k − d_last]). N = 0 is the generic
+// joint count. For the common counts N is fixed and the joints are processed as pairs of
+// doubles in GCC/Clang vector types: left to itself the compiler vectorises across impulses
+// instead, with a shuffle per load, at twice the cost.
+template <std::size_t N>
+void StreamingShaper::fast_tick(const double* in, double* out, std::int64_t k) noexcept {
+  const std::size_t stride = N ? N : config_.joints;
+  double* const history = history_.data();
+  const std::uint64_t mask = mask_;
+  auto row = [&](std::int64_t index) {
+    return history + (static_cast<std::uint64_t>(index) & mask) * stride;
+  };
+  const std::int64_t* delay = delays_.data() + fast_offset_;
+  const double* amplitude = amplitudes_.data() + fast_offset_;
+  const std::size_t last = fast_count_ - 1;
+  std::memcpy(row(k), in, stride * sizeof(double));
+  const double* ref = row(k - delay[last]);
+  if constexpr (N == 0) {
+    for (std::size_t j = 0; j < stride; ++j) out[j] = ref[j];
+    for (std::size_t i = 0; i < last; ++i) {
+      const double* r = row(k - delay[i]);
+      const double a = amplitude[i];
+      for (std::size_t j = 0; j < stride; ++j) out[j] += a * (r[j] - ref[j]);
+    }
+  } else {
+    constexpr std::size_t P = N / 2;
+    Pair ref_p[P ? P : 1], acc[P ? P : 1];
+    for (std::size_t p = 0; p < P; ++p) acc[p] = ref_p[p] = load_pair(ref + 2 * p);
+    const double ref_odd = N % 2 ? ref[N - 1] : 0.0;
+    double acc_odd = ref_odd;
+    for (std::size_t i = 0; i < last; ++i) {
+      const double* r = row(k - delay[i]);
+      const double a = amplitude[i];
+      for (std::size_t p = 0; p < P; ++p) acc[p] += a * (load_pair(r + 2 * p) - ref_p[p]);
+      if constexpr (N % 2 == 1) acc_odd += a * (r[N - 1] - ref_odd);
+    }
+    for (std::size_t p = 0; p < P; ++p) std::memcpy(out + 2 * p, &acc[p], sizeof(Pair));
+    if constexpr (N % 2 == 1) out[N - 1] = acc_odd;
+  }
+}
+
+template <std::size_t... N>
+StreamingShaper::Kernel StreamingShaper::kernel_for(std::size_t joints,
+                                                    std::index_sequence<N...>) noexcept {
+  Kernel k = &StreamingShaper::fast_tick<0>;
+  ((joints == N + 1 ? (k = &StreamingShaper::fast_tick<N + 1>, 0) : 0), ...);
+  return k;
+}
 
 void StreamingConfig::validate() const {
   if (joints < 1) throw InvalidArgument("streaming joints 0: it needs at least 1 joint");
@@ -56,6 +121,7 @@ StreamingShaper::StreamingShaper(const StreamingConfig& config, const Shaper& sh
     : config_(config) {
   config_.validate();
   check_shaper(shaper);
+  kernel_ = kernel_for(config_.joints, std::make_index_sequence<8>{});
   std::uint64_t rows = 1;
   while (rows < config_.max_delay_samples + 1) rows <<= 1;
   mask_ = rows - 1;
@@ -126,13 +192,19 @@ void StreamingShaper::load(std::size_t slot_index, const Shaper& s) noexcept {
   }
 }
 
-void StreamingShaper::update_max_delay() noexcept {
+void StreamingShaper::segments_changed() noexcept {
+  const std::size_t m = config_.max_impulses;
   max_delay_ = 0;
   for (std::size_t n = 0; n < active_; ++n) {
     const std::size_t s = slot(n);
-    max_delay_ =
-        std::max(max_delay_, delays_[s * config_.max_impulses + segments_[s].impulses - 1]);
+    max_delay_ = std::max(max_delay_, delays_[s * m + segments_[s].impulses - 1]);
   }
+  // The fast path serves a single segment; step() also checks that the last switch is older
+  // than the shaper's delay, so that the segment's clamps are inactive.
+  const std::size_t cur = slot(active_ - 1);
+  fast_count_ = active_ == 1 ? segments_[cur].impulses : 0;
+  fast_offset_ = cur * m;
+  fast_last_delay_ = delays_[cur * m + segments_[cur].impulses - 1];
 }
 
 std::size_t StreamingShaper::delay_samples() const noexcept {
@@ -160,7 +232,7 @@ void StreamingShaper::reset(std::span<const double> positions_rad) {
     std::copy(positions_rad.begin(), positions_rad.end(), history_.begin() + r * config_.joints);
   ticks_ = 0;
   horizon_ = kNever;
-  update_max_delay();
+  segments_changed();
 }
 
 bool StreamingShaper::next_segment(const Shaper& shaper) {
@@ -169,7 +241,7 @@ bool StreamingShaper::next_segment(const Shaper& shaper) {
   if (current.start == ticks_ || ticks_ == 0) {
     // The current segment has not received an input yet: it simply changes its shaper.
     load(slot(active_ - 1), shaper);
-    update_max_delay();
+    segments_changed();
     return true;
   }
   if (active_ == config_.max_segments) return false;
@@ -179,7 +251,7 @@ bool StreamingShaper::next_segment(const Shaper& shaper) {
   segments_[s].start = ticks_;
   segments_[s].end = kOpen;
   ++active_;
-  update_max_delay();
+  segments_changed();
   return true;
 }
 
@@ -187,56 +259,51 @@ bool StreamingShaper::step(std::span<const double> input_rad,
                            std::span<double> output_rad) noexcept {
   const std::size_t n = config_.joints;
   if (input_rad.size() != n || output_rad.size() != n) return false;
-  const std::int64_t k = ticks_;
-  double* in_row = history_.data() + (static_cast<std::uint64_t>(k) & mask_) * n;
-  std::copy(input_rad.begin(), input_rad.end(), in_row);
-  double* out = output_rad.data();
-  const std::size_t m = config_.max_impulses;
-
-  const std::size_t cur = slot(active_ - 1);
-  const std::int64_t* cur_delay = delays_.data() + cur * m;
-  const std::size_t cur_count = segments_[cur].impulses;
-  if (active_ == 1 && k - horizon_ >= cur_delay[cur_count - 1]) {
-    // Fast path: the sparse FIR with the last impulse as reference (its own term is zero).
-    const double* amp = amplitudes_.data() + cur * m;
-    const double* ref = row(k - cur_delay[cur_count - 1]);
-    for (std::size_t j = 0; j < n; ++j) out[j] = ref[j];
-    for (std::size_t i = 0; i + 1 < cur_count; ++i) {
-      const double* r = row(k - cur_delay[i]);
-      const double a = amp[i];
-      for (std::size_t j = 0; j < n; ++j) out[j] += a * (r[j] - ref[j]);
-    }
+  const std::int64_t k = ticks_++;
+  if (fast_count_ != 0 && k - horizon_ >= fast_last_delay_) {
+    // One segment whose clamps are inactive: the sparse FIR, with the last impulse as the
+    // reference (its own term is zero), compiled for the joint count.
+    (this->*kernel_)(input_rad.data(), output_rad.data(), k);
   } else {
-    const std::int64_t lag = std::min(max_delay_, k - horizon_);
-    const double* ref = row(k - lag);
-    for (std::size_t j = 0; j < n; ++j) out[j] = ref[j];
-    for (std::size_t nth = 0; nth < active_; ++nth) {
-      const std::size_t s = slot(nth);
-      const Segment& seg = segments_[s];
-      const std::int64_t lo = seg.start - 1, hi = seg.end;
-      const std::int64_t* d = delays_.data() + s * m;
-      const double* amp = amplitudes_.data() + s * m;
-      const double* sref = row(clamp_index(k - lag, lo, hi));
-      for (std::size_t i = 0; i < seg.impulses; ++i) {
-        const double* r = row(clamp_index(k - d[i], lo, hi));
-        const double a = amp[i];
-        for (std::size_t j = 0; j < n; ++j) out[j] += a * (r[j] - sref[j]);
-      }
-    }
-    // Drop the oldest segments whose last impulse has passed their end: from the next tick
-    // on every one of their terms reads the same sample and is exactly zero.
-    while (active_ > 1) {
-      const Segment& old = segments_[oldest_];
-      const std::int64_t last = delays_[oldest_ * m + old.impulses - 1];
-      if (k + 1 - last < old.end) break;
-      horizon_ = old.end;
-      oldest_ = (oldest_ + 1) % config_.max_segments;
-      --active_;
-      update_max_delay();
+    std::copy(input_rad.begin(), input_rad.end(),
+              history_.data() + (static_cast<std::uint64_t>(k) & mask_) * n);
+    superpose(k, output_rad.data());
+  }
+  return true;
+}
+
+void StreamingShaper::superpose(std::int64_t k, double* out) noexcept {
+  const std::size_t n = config_.joints;
+  const std::size_t m = config_.max_impulses;
+  const std::int64_t lag = std::min(max_delay_, k - horizon_);
+  const double* ref = row(k - lag);
+  for (std::size_t j = 0; j < n; ++j) out[j] = ref[j];
+  for (std::size_t nth = 0; nth < active_; ++nth) {
+    const std::size_t s = slot(nth);
+    const Segment& seg = segments_[s];
+    const std::int64_t lo = seg.start - 1, hi = seg.end;
+    const std::int64_t* d = delays_.data() + s * m;
+    const double* amp = amplitudes_.data() + s * m;
+    const double* sref = row(clamp_index(k - lag, lo, hi));
+    for (std::size_t i = 0; i < seg.impulses; ++i) {
+      const double* r = row(clamp_index(k - d[i], lo, hi));
+      const double a = amp[i];
+      for (std::size_t j = 0; j < n; ++j) out[j] += a * (r[j] - sref[j]);
     }
   }
-  ++ticks_;
-  return true;
+  // Drop the oldest segments whose last impulse has passed their end: from the next tick on
+  // every one of their terms reads the same sample and is exactly zero.
+  bool dropped = false;
+  while (active_ > 1) {
+    const Segment& old = segments_[oldest_];
+    const std::int64_t last = delays_[oldest_ * m + old.impulses - 1];
+    if (k + 1 - last < old.end) break;
+    horizon_ = old.end;
+    oldest_ = oldest_ + 1 == config_.max_segments ? 0 : oldest_ + 1;
+    --active_;
+    dropped = true;
+  }
+  if (dropped) segments_changed();
 }
 
 }  // namespace settle

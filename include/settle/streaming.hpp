@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "settle/shaper.hpp"
@@ -93,12 +94,19 @@ class StreamingShaper {
   void check_shaper(const Shaper& shaper) const;
   void load(std::size_t slot, const Shaper& shaper) noexcept;
   [[nodiscard]] std::size_t slot(std::size_t nth) const noexcept {
-    return (oldest_ + nth) % config_.max_segments;
+    const std::size_t s = oldest_ + nth;  // nth < max_segments: no division needed
+    return s < config_.max_segments ? s : s - config_.max_segments;
   }
   [[nodiscard]] const double* row(std::int64_t index) const noexcept {
     return history_.data() + (static_cast<std::uint64_t>(index) & mask_) * config_.joints;
   }
-  void update_max_delay() noexcept;
+  using Kernel = void (StreamingShaper::*)(const double*, double*, std::int64_t) noexcept;
+  template <std::size_t N>
+  void fast_tick(const double* in, double* out, std::int64_t k) noexcept;
+  template <std::size_t... N>
+  static Kernel kernel_for(std::size_t joints, std::index_sequence<N...>) noexcept;
+  void segments_changed() noexcept;
+  void superpose(std::int64_t k, double* out) noexcept;
 
   StreamingConfig config_;
   std::uint64_t mask_ = 0;
@@ -111,6 +119,12 @@ class StreamingShaper {
   std::int64_t ticks_ = 0;
   std::int64_t horizon_ = 0;    // last input index of the most recently retired segment
   std::int64_t max_delay_ = 0;  // largest delay among the active segments
+  // The single-segment fast path: where its impulses are, how many, its delay, and the loop
+  // compiled for this joint count.
+  std::size_t fast_offset_ = 0;
+  std::size_t fast_count_ = 0;
+  std::int64_t fast_last_delay_ = 0;
+  Kernel kernel_ = nullptr;
 };
 
 }  // namespace settle
