@@ -89,11 +89,13 @@ void StreamingShaper::fast_tick(const double* in, double* out, std::int64_t k) n
 }
 
 template <std::size_t... N>
-StreamingShaper::Kernel StreamingShaper::kernel_for(std::size_t joints,
-                                                    std::index_sequence<N...>) noexcept {
-  Kernel k = &StreamingShaper::fast_tick<0>;
-  ((joints == N + 1 ? (k = &StreamingShaper::fast_tick<N + 1>, 0) : 0), ...);
-  return k;
+void StreamingShaper::choose_kernels(std::index_sequence<N...>) noexcept {
+  kernel_ = &StreamingShaper::fast_tick<0>;
+  general_ = &StreamingShaper::superpose<0>;
+  ((config_.joints == N + 1 ? (kernel_ = &StreamingShaper::fast_tick<N + 1>,
+                               general_ = &StreamingShaper::superpose<N + 1>, 0)
+                            : 0),
+   ...);
 }
 
 void StreamingConfig::validate() const {
@@ -121,7 +123,7 @@ StreamingShaper::StreamingShaper(const StreamingConfig& config, const Shaper& sh
     : config_(config) {
   config_.validate();
   check_shaper(shaper);
-  kernel_ = kernel_for(config_.joints, std::make_index_sequence<8>{});
+  choose_kernels(std::make_index_sequence<8>{});
   std::uint64_t rows = 1;
   while (rows < config_.max_delay_samples + 1) rows <<= 1;
   mask_ = rows - 1;
@@ -267,17 +269,23 @@ bool StreamingShaper::step(std::span<const double> input_rad,
   } else {
     std::copy(input_rad.begin(), input_rad.end(),
               history_.data() + (static_cast<std::uint64_t>(k) & mask_) * n);
-    superpose(k, output_rad.data());
+    (this->*general_)(k, output_rad.data());
   }
   return true;
 }
 
+template <std::size_t N>
 void StreamingShaper::superpose(std::int64_t k, double* out) noexcept {
-  const std::size_t n = config_.joints;
+  const std::size_t n = N ? N : config_.joints;
   const std::size_t m = config_.max_impulses;
   const std::int64_t lag = std::min(max_delay_, k - horizon_);
+  // Accumulated locally (pairs of doubles for a fixed joint count, as in fast_tick): the
+  // output may alias the caller's input, so the compiler could not keep it in registers.
+  constexpr std::size_t kLocal = N ? N + N % 2 : 1;
+  double local[kLocal];
+  double* acc = N ? local : out;
   const double* ref = row(k - lag);
-  for (std::size_t j = 0; j < n; ++j) out[j] = ref[j];
+  for (std::size_t j = 0; j < n; ++j) acc[j] = ref[j];
   for (std::size_t nth = 0; nth < active_; ++nth) {
     const std::size_t s = slot(nth);
     const Segment& seg = segments_[s];
@@ -288,9 +296,20 @@ void StreamingShaper::superpose(std::int64_t k, double* out) noexcept {
     for (std::size_t i = 0; i < seg.impulses; ++i) {
       const double* r = row(clamp_index(k - d[i], lo, hi));
       const double a = amp[i];
-      for (std::size_t j = 0; j < n; ++j) out[j] += a * (r[j] - sref[j]);
+      if constexpr (N >= 2) {
+        for (std::size_t p = 0; p < N / 2; ++p) {
+          Pair x;
+          std::memcpy(&x, acc + 2 * p, sizeof x);
+          x += a * (load_pair(r + 2 * p) - load_pair(sref + 2 * p));
+          std::memcpy(acc + 2 * p, &x, sizeof x);
+        }
+        if constexpr (N % 2 == 1) acc[N - 1] += a * (r[N - 1] - sref[N - 1]);
+      } else {
+        for (std::size_t j = 0; j < n; ++j) acc[j] += a * (r[j] - sref[j]);
+      }
     }
   }
+  if constexpr (N != 0) std::memcpy(out, acc, N * sizeof(double));
   // Drop the oldest segments whose last impulse has passed their end: from the next tick on
   // every one of their terms reads the same sample and is exactly zero.
   bool dropped = false;

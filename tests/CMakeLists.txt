@@ -8,8 +8,10 @@ add_executable(settle_tests
   test_robustness.cpp
   test_io.cpp
   test_trajectory.cpp
+  test_trajectory_io.cpp
 )
-target_link_libraries(settle_tests PRIVATE settle::core settle::io GTest::gtest_main)
+target_link_libraries(settle_tests PRIVATE settle::core settle::io nlohmann_json::nlohmann_json
+                                           GTest::gtest_main)
 target_compile_definitions(settle_tests PRIVATE
   SETTLE_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data"
   SETTLE_CLI="$<TARGET_FILE:settle_cli>")

@@ -133,8 +133,9 @@ TEST(Streaming, MatchesOfflineShapingOnTheSameGrid) {
   std::mt19937_64 rng(test::seed());
   std::uniform_real_distribution<double> pos(-60.0, 60.0), dwell(0.0, 0.2);
   double worst = 0.0;
-  for (int rep = 0; rep < 30; ++rep) {
-    const std::size_t joints = 1 + static_cast<std::size_t>(rep) % 6;
+  for (int rep = 0; rep < 36; ++rep) {
+    // 1 … 9 joints: every compiled joint count (1 … 8) and the generic loop (9).
+    const std::size_t joints = 1 + static_cast<std::size_t>(rep) % 9;
     const double rate = std::array{125.0, 250.0, 500.0, 1000.0}[static_cast<std::size_t>(rep) % 4];
     PathRequest req;
     const int stops = 2 + rep % 3;

@@ -100,13 +100,13 @@ class StreamingShaper {
   [[nodiscard]] const double* row(std::int64_t index) const noexcept {
     return history_.data() + (static_cast<std::uint64_t>(index) & mask_) * config_.joints;
   }
-  using Kernel = void (StreamingShaper::*)(const double*, double*, std::int64_t) noexcept;
   template <std::size_t N>
   void fast_tick(const double* in, double* out, std::int64_t k) noexcept;
-  template <std::size_t... N>
-  static Kernel kernel_for(std::size_t joints, std::index_sequence<N...>) noexcept;
-  void segments_changed() noexcept;
+  template <std::size_t N>
   void superpose(std::int64_t k, double* out) noexcept;
+  template <std::size_t... N>
+  void choose_kernels(std::index_sequence<N...>) noexcept;
+  void segments_changed() noexcept;
 
   StreamingConfig config_;
   std::uint64_t mask_ = 0;
@@ -119,12 +119,13 @@ class StreamingShaper {
   std::int64_t ticks_ = 0;
   std::int64_t horizon_ = 0;    // last input index of the most recently retired segment
   std::int64_t max_delay_ = 0;  // largest delay among the active segments
-  // The single-segment fast path: where its impulses are, how many, its delay, and the loop
-  // compiled for this joint count.
+  // The single-segment fast path: where its impulses are, how many, and its delay.
   std::size_t fast_offset_ = 0;
   std::size_t fast_count_ = 0;
   std::int64_t fast_last_delay_ = 0;
-  Kernel kernel_ = nullptr;
+  // The tick loops compiled for this joint count (N = 1 … 8, else generic).
+  void (StreamingShaper::*kernel_)(const double*, double*, std::int64_t) noexcept = nullptr;
+  void (StreamingShaper::*general_)(std::int64_t, double*) noexcept = nullptr;
 };
 
 }  // namespace settle
