@@ -123,9 +123,10 @@ double stamps_per_ns() {
 }
 #endif
 
-// Latency of single ticks over 1e6 ticks: mean, 99th and 99.99th percentile and maximum, each
-// including the cost of reading the clock twice (reported alone as clock_ns). On a shared
-// machine the maximum is set by preemption, not by step().
+// Latency of single ticks over 1e6 ticks: mean, percentiles, the median over 1000-tick windows
+// of each window's worst tick, and the maximum, each including one clock read (its cost is
+// reported alone as clock_ns). On a shared machine the maximum is set by preemption, not by
+// step().
 void BM_TickLatency(benchmark::State& state) {
   const settle::Shaper s = bench_shaper(static_cast<int>(state.range(0)));
   settle::StreamingConfig cfg;
@@ -154,9 +155,18 @@ void BM_TickLatency(benchmark::State& state) {
     sum += ns(cycles[k]);
     clock_sum += ns(clock_cycles[k]);
   }
+  // The worst tick of each window of 1000 (one second of a 1 kHz loop); the median window
+  // shows the worst case when the operating system did not preempt the loop.
+  std::vector<std::uint64_t> window_max;
+  for (std::size_t w = 0; w < kTicks; w += 1000)
+    window_max.push_back(*std::max_element(cycles.begin() + w, cycles.begin() + w + 1000));
+  std::nth_element(window_max.begin(), window_max.begin() + window_max.size() / 2,
+                   window_max.end());
+  state.counters["window_max_median_ns"] = ns(window_max[window_max.size() / 2]);
   std::sort(cycles.begin(), cycles.end());
   state.counters["mean_ns"] = sum / kTicks;
   state.counters["p99_ns"] = ns(cycles[kTicks * 99 / 100]);
+  state.counters["p99_9_ns"] = ns(cycles[kTicks * 999 / 1000]);
   state.counters["p99_99_ns"] = ns(cycles[kTicks * 9999 / 10000]);
   state.counters["max_ns"] = ns(cycles.back());
   state.counters["clock_ns"] = clock_sum / kTicks;

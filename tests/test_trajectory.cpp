@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <random>
 #include <unsupported/Eigen/MatrixFunctions>
@@ -618,17 +619,13 @@ TEST(Shape, RejectsBadInput) {
 // ---------------------------------------------------------------------------------------------
 // Acceptance: a shaped move through an independent plant.
 
-struct PlantCase {
-  double rate_hz;
-  ShaperKind kind;
-  Profile profile;
-};
-
 // At the design mode the residual must drop below 1 % of the unshaped one, both for the
 // grid-exact design at the command rate and for the continuous design evaluated exactly at the
 // shifted times; off the design mode the ratio is the shaper's V (exactly, for the grid design:
-// integer delays commute with the plant's linear interpolation).
+// integer delays commute with the plant's linear interpolation). The figures are recorded as
+// test properties (--gtest_output=xml) for docs/trajectories.md.
 TEST(ShapePlant, ResidualAtAndOffTheDesignMode) {
+  double worst_grid_error = 0.0;
   const Mode design_mode{8.0, 0.02};
   std::vector<double> from{0, 10 * kDeg, 0, 0, 0, 0}, to{20 * kDeg, 40 * kDeg, -30 * kDeg, 0, 0, 0};
   for (double rate : {1000.0, 125.0}) {
@@ -663,9 +660,20 @@ TEST(ShapePlant, ResidualAtAndOffTheDesignMode) {
               const double ratio = after / before, v = residual_vibration(s, plant_mode);
               if (error == 0.0) {
                 EXPECT_LT(ratio, 0.01) << what << " grid " << grid_rate;
+                if (j == 0) {
+                  char key[96];
+                  std::snprintf(key, sizeof key, "ratio_%gHz_%s_%s_%s", rate,
+                                std::string(to_string(kind)).c_str(),
+                                std::string(to_string(profile)).c_str(),
+                                grid_rate > 0 ? "grid" : "continuous");
+                  char value[32];
+                  std::snprintf(value, sizeof value, "%.2e", ratio);
+                  RecordProperty(key, value);
+                }
               }
               if (grid_rate > 0) {
                 EXPECT_NEAR(ratio, v, 1e-6) << what << " error " << error;
+                worst_grid_error = std::max(worst_grid_error, std::abs(ratio - v));
               } else {
                 // Continuous design: the samples are exact, only the plant's linear
                 // interpolation between them differs from the continuous shaped motion.
@@ -677,6 +685,9 @@ TEST(ShapePlant, ResidualAtAndOffTheDesignMode) {
       }
     }
   }
+  char value[32];
+  std::snprintf(value, sizeof value, "%.2e", worst_grid_error);
+  RecordProperty("worst_grid_ratio_minus_V", value);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -757,4 +768,5 @@ TEST(ShapeSegments, SwitchingNeverJumpsAndEndsExactly) {
     }
   }
   EXPECT_GT(worst_gather, 3.0) << "the gather form should jump at a switch";
+  RecordProperty("worst_gather_step_ratio", std::to_string(worst_gather));
 }
