@@ -31,17 +31,17 @@ std::int64_t clamp_index(std::int64_t j, std::int64_t lo, std::int64_t hi) {
   return j < lo ? lo : (j > hi ? hi : j);
 }
 
-// The fast path for one segment: stores the input of tick k, then
-// y = q[k − d_last] + Σ_{i < last} A_i (q[k − d_i] − q[k − d_last]). N = 0 is the generic
-// joint count. For the common counts N is fixed and the joints are processed as pairs of
-// doubles in GCC/Clang vector types: left to itself the compiler vectorises across impulses
-// instead, with a shuffle per load, at twice the cost.
+// Two doubles in a GCC/Clang vector type: the tick loops process joints in pairs.
 using Pair = double __attribute__((vector_size(16)));
+// The same, for unaligned memory that also holds plain doubles.
+using PairRef = double __attribute__((vector_size(16), aligned(8), may_alias));
 
 inline Pair load_pair(const double* p) noexcept {
-  Pair v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
+  return *reinterpret_cast<const PairRef*>(p);
+}
+
+inline void store_pair(double* p, Pair v) noexcept {
+  *reinterpret_cast<PairRef*>(p) = v;
 }
 
 }  // namespace
@@ -49,8 +49,8 @@ inline Pair load_pair(const double* p) noexcept {
 // The fast path for one segment: stores the input of tick k, then
 // y = q[k − d_last] + Σ_{i < last} A_i (q[k − d_i] − q[k − d_last]). N = 0 is the generic
 // joint count. For the common counts N is fixed and the joints are processed as pairs of
-// doubles in GCC/Clang vector types: left to itself the compiler vectorises across impulses
-// instead, with a shuffle per load, at twice the cost.
+// doubles: left to itself the compiler vectorises across impulses instead, with a shuffle per
+// load, at twice the cost.
 template <std::size_t N>
 void StreamingShaper::fast_tick(const double* in, double* out, std::int64_t k) noexcept {
   const std::size_t stride = N ? N : config_.joints;
@@ -83,7 +83,7 @@ void StreamingShaper::fast_tick(const double* in, double* out, std::int64_t k) n
       for (std::size_t p = 0; p < P; ++p) acc[p] += a * (load_pair(r + 2 * p) - ref_p[p]);
       if constexpr (N % 2 == 1) acc_odd += a * (r[N - 1] - ref_odd);
     }
-    for (std::size_t p = 0; p < P; ++p) std::memcpy(out + 2 * p, &acc[p], sizeof(Pair));
+    for (std::size_t p = 0; p < P; ++p) store_pair(out + 2 * p, acc[p]);
     if constexpr (N % 2 == 1) out[N - 1] = acc_odd;
   }
 }
@@ -297,12 +297,9 @@ void StreamingShaper::superpose(std::int64_t k, double* out) noexcept {
       const double* r = row(clamp_index(k - d[i], lo, hi));
       const double a = amp[i];
       if constexpr (N >= 2) {
-        for (std::size_t p = 0; p < N / 2; ++p) {
-          Pair x;
-          std::memcpy(&x, acc + 2 * p, sizeof x);
-          x += a * (load_pair(r + 2 * p) - load_pair(sref + 2 * p));
-          std::memcpy(acc + 2 * p, &x, sizeof x);
-        }
+        for (std::size_t p = 0; p < N / 2; ++p)
+          store_pair(acc + 2 * p,
+                     load_pair(acc + 2 * p) + a * (load_pair(r + 2 * p) - load_pair(sref + 2 * p)));
         if constexpr (N % 2 == 1) acc[N - 1] += a * (r[N - 1] - sref[N - 1]);
       } else {
         for (std::size_t j = 0; j < n; ++j) acc[j] += a * (r[j] - sref[j]);
