@@ -44,6 +44,8 @@ add_library(settle_core STATIC
   src/design_ei.cpp
   src/design_si.cpp
   src/pose_model.cpp
+  src/trajectory.cpp
+  src/streaming.cpp
 )
 add_library(settle::core ALIAS settle_core)
 target_include_directories(settle_core PUBLIC
@@ -53,7 +55,7 @@ target_link_libraries(settle_core PUBLIC Eigen3::Eigen)
 settle_warnings(settle_core)
 
 # settle::io: CSV and JSON readers and writers.
-add_library(settle_io STATIC src/io.cpp src/io_pose_model.cpp)
+add_library(settle_io STATIC src/io.cpp src/io_pose_model.cpp src/trajectory_io.cpp)
 add_library(settle::io ALIAS settle_io)
 target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohmann_json)
 settle_warnings(settle_io)

@@ -8,8 +8,11 @@ add_executable(settle_tests
   test_robustness.cpp
   test_io.cpp
   test_pose_model.cpp
+  test_trajectory.cpp
+  test_trajectory_io.cpp
 )
-target_link_libraries(settle_tests PRIVATE settle::core settle::io GTest::gtest_main)
+target_link_libraries(settle_tests PRIVATE settle::core settle::io nlohmann_json::nlohmann_json
+                                           GTest::gtest_main)
 target_compile_definitions(settle_tests PRIVATE
   SETTLE_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data"
   SETTLE_CLI="$<TARGET_FILE:settle_cli>")
@@ -27,3 +30,13 @@ target_link_libraries(settle_twin_tests PRIVATE settle::twin settle::mujoco GTes
 settle_warnings(settle_twin_tests)
 gtest_discover_tests(settle_twin_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_twin COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_twin.sh $<TARGET_FILE:settle_cli>)
+
+# The streaming filter's tests replace the global operator new (to count allocations), so
+# they get a binary of their own.
+add_executable(settle_streaming_tests test_streaming.cpp)
+target_link_libraries(settle_streaming_tests PRIVATE settle::core GTest::gtest_main)
+settle_warnings(settle_streaming_tests)
+gtest_discover_tests(settle_streaming_tests DISCOVERY_TIMEOUT 60)
+
+# settle trajectory and settle shape, through the real executable.
+add_test(NAME cli_shape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_shape.sh $<TARGET_FILE:settle_cli>)

@@ -49,6 +49,8 @@ void register_fit(CLI::App& app);
 void register_predict(CLI::App& app);
 void register_modes(CLI::App& app);
 void register_simulate(CLI::App& app);
+void register_shape(CLI::App& app);
+void register_trajectory(CLI::App& app);
 
 /// Writes text to a file atomically or, for "-" or empty, to stdout.
 void write_output(const std::string& path, const std::string& content);

@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
   register_predict(app);
   register_modes(app);
   register_simulate(app);
+  register_shape(app);
+  register_trajectory(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
