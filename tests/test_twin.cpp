@@ -345,7 +345,7 @@ TEST(TwinController, ServoJInterpolationReachesEachSetpointAtThePeriodEnd) {
     EXPECT_NEAR(e[i], 0.1 + 0.2 * alpha, 1e-9);
   }
   // Hold: the motor jumps; with a servo it lags and settles.
-  c.interpolation = Interpolation::hold;
+  c.interpolation = CommandInterpolation::hold;
   Twin held(rig, c, std::vector<double>{0.0});
   held.step(std::vector<double>{0.2});
   EXPECT_EQ(held.sample_encoder_rad()[0], 0.2);
@@ -496,6 +496,37 @@ TEST(TwinSimulate, LogCoversTheCommandAndTheSettleTime) {
   EXPECT_EQ(log.command_rad.size(), 1u);
   EXPECT_NEAR(log.command_rad[0].back(), 0.3, 1e-15);
   EXPECT_NEAR(log.encoder_rad[0].back(), 0.3, c.encoder_resolution_rad);
+}
+
+TEST(TwinSimulate, TakesAJointTrajectory) {
+  // A trajectory already on the command grid reaches the controller unchanged: the same log as
+  // the plain command. Sparse samples are resampled through the trajectory's interpolant.
+  const Robot rig = load_robot("rig", 0);
+  TwinConfig c = quiet_config(500, 2000);
+  const JointCommand cmd = move({0.0}, {0.3}, 0.4, 500);
+  const JointTrajectory traj = make_trajectory({"motor"}, cmd.time_s, cmd.position_rad);
+  EXPECT_EQ(simulate(rig, c, traj, 0.2), simulate(rig, c, cmd, 0.2));
+  // Through (0, 0), (0.2, 0.05), (0.4, 0.3) the interpolant is the parabola 2.5 t² − 0.25 t:
+  // 0 at t = 0.1 s, where straight lines would give 0.025.
+  const JointTrajectory sparse = make_trajectory({"motor"}, {0.0, 0.2, 0.4}, {{0.0, 0.05, 0.3}});
+  const SimulationLog log = simulate(rig, c, sparse, 0.2);
+  bool seen = false;
+  for (std::size_t i = 0; i < log.rows(); ++i) {
+    if (std::abs(log.time_s[i] - 0.101) < 1e-9) {  // inside the period that starts at 0.1 s
+      EXPECT_NEAR(log.command_rad[0][i], 0.0, 1e-12);
+      seen = true;
+    }
+  }
+  EXPECT_TRUE(seen);
+  const JointTrajectory two = make_trajectory({"a", "b"}, {0.0}, {{0.0}, {0.0}});
+  try {
+    (void)simulate(rig, c, two, 0.1, "two.csv");
+    FAIL() << "no error";
+  } catch (const InvalidData& e) {
+    EXPECT_EQ(
+        std::string(e.what()).rfind("two.csv has 2 joint columns, robot 'rig' has 1 motors", 0), 0u)
+        << e.what();
+  }
 }
 
 TEST(TwinSimulate, BadInputIsRejected) {

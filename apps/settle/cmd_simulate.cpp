@@ -5,6 +5,7 @@
 #include "cli.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/trajectory_io.hpp"
 #include "settle/twin.hpp"
 
 namespace settle::cli {
@@ -35,7 +36,8 @@ void register_simulate(CLI::App& app) {
   cmd->add_option("--payload-kg", args->payload_kg, "Payload on the flange [kg]")
       ->capture_default_str();
   cmd->add_option("--trajectory", args->trajectory,
-                  "Trajectory CSV: header time_s,<joint>,... (one column per motor), radians")
+                  "Trajectory CSV: header time_s,<joint>,... (one column per motor), radians; "
+                  "sampled at the command rate through its quintic interpolant")
       ->required();
   cmd->add_option("-o,--output", args->output,
                   "Log CSV: time_s, <joint>_cmd..., <joint>... [rad], acc_x, acc_y, acc_z "
@@ -60,19 +62,12 @@ void register_simulate(CLI::App& app) {
       ->capture_default_str();
   cmd->callback([args] {
     args->config.interpolation =
-        args->interpolation == "hold" ? Interpolation::hold : Interpolation::linear;
+        args->interpolation == "hold" ? CommandInterpolation::hold : CommandInterpolation::linear;
     const Robot robot = load_robot(args->robot, args->payload_kg);
-    const CsvTable table = read_csv(args->trajectory);
-    const std::size_t time_col = table.index_of("time_s");
-    JointCommand command;
-    command.time_s = table.data[time_col];
-    std::vector<std::string> names;
-    for (std::size_t c = 0; c < table.columns.size(); ++c) {
-      if (c == time_col) continue;
-      names.push_back(table.columns[c]);
-      command.position_rad.push_back(table.data[c]);
-    }
-    const SimulationLog log = simulate(robot, args->config, command, args->settle_s, table.source);
+    const JointTrajectory trajectory = read_trajectory_csv(args->trajectory);
+    const SimulationLog log =
+        simulate(robot, args->config, trajectory, args->settle_s, args->trajectory);
+    const std::vector<std::string>& names = trajectory.joint_names;
 
     std::vector<std::string> columns{"time_s"};
     std::vector<std::vector<double>> data{log.time_s};
