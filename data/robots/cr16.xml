@@ -21,8 +21,9 @@
 <mujoco model="cr16">
   <compiler angle="radian" eulerseq="XYZ"/>
   <option timestep="0.0005" integrator="RK4" gravity="0 0 -9.80665"/>
-  <!-- A small arena: the pipeline of an 8-body chain needs a few kB, the default is 10 MB. -->
-  <size nstack="20000"/>
+  <!-- Small buffers: the pipeline of an 8-body chain needs a few kB of stack, and there are no
+       constraints or contacts (settle disables them). MuJoCo's defaults take 13 MB per mjData. -->
+  <size nstack="20000" njmax="0" nconmax="0"/>
   <worldbody>
     <body name="link1" pos="0 0 0.1765">
       <joint name="joint1" type="hinge" axis="0 0 1" limited="true" range="-6.283185307179586 6.283185307179586"/>

@@ -103,7 +103,7 @@ def main():
         '<mujoco model="rig">',
         '  <compiler angle="radian"/>',
         '  <option timestep="0.0005" integrator="RK4" gravity="0 0 -9.80665"/>',
-        '  <size nstack="20000"/>',
+        '  <size nstack="20000" njmax="0" nconmax="0"/>',
         "  <worldbody>",
     ]
     indent = "    "

@@ -9,7 +9,7 @@
 <mujoco model="rig">
   <compiler angle="radian"/>
   <option timestep="0.0005" integrator="RK4" gravity="0 0 -9.80665"/>
-  <size nstack="20000"/>
+  <size nstack="20000" njmax="0" nconmax="0"/>
   <worldbody>
     <body name="segment1" pos="0 0 0">
       <joint name="joint1" type="hinge" axis="0 0 1" limited="true" range="-3.141592653589793 3.141592653589793"/>
