@@ -39,28 +39,39 @@ std::array<double, 2> breakpoints(const JointStiffness& s) {
 
 }  // namespace
 
-double JointStiffness::torque_nm(double phi) const noexcept {
+void JointStiffness::evaluate(double phi, double& torque, double& tangent) const noexcept {
   const auto& k = stiffness_nm_per_rad;
-  if (law == StiffnessLaw::linear) return k[0] * phi;
+  if (law == StiffnessLaw::linear) {
+    torque = k[0] * phi;
+    tangent = k[0];
+    return;
+  }
   const double a = std::abs(phi);
   const auto [p1, p2] = breakpoints(*this);
   double tau = 0.0;
   if (a < p1) {
     tau = k[0] * a;
+    tangent = k[0];
   } else if (a < p2) {
     tau = threshold_nm[0] + k[1] * (a - p1);
+    tangent = k[1];
   } else {
     tau = threshold_nm[1] + k[2] * (a - p2);
+    tangent = k[2];
   }
-  return std::copysign(tau, phi);
+  torque = std::copysign(tau, phi);
+}
+
+double JointStiffness::torque_nm(double phi) const noexcept {
+  double torque = 0.0, tangent = 0.0;
+  evaluate(phi, torque, tangent);
+  return torque;
 }
 
 double JointStiffness::tangent_nm_per_rad(double phi) const noexcept {
-  const auto& k = stiffness_nm_per_rad;
-  if (law == StiffnessLaw::linear) return k[0];
-  const double a = std::abs(phi);
-  const auto [p1, p2] = breakpoints(*this);
-  return a < p1 ? k[0] : (a < p2 ? k[1] : k[2]);
+  double torque = 0.0, tangent = 0.0;
+  evaluate(phi, torque, tangent);
+  return tangent;
 }
 
 double JointStiffness::energy_j(double phi) const noexcept {

@@ -259,7 +259,9 @@ struct Twin::Impl {
       const double refdot = j >= 0 ? motor_vel[static_cast<std::size_t>(j)] : 0.0;
       const double phi = ref - state[i];
       const double phidot = refdot - state[nv + i];
-      tau[i] = stiffness[i].torque_nm(phi) + beta * stiffness[i].tangent_nm_per_rad(phi) * phidot;
+      double spring = 0.0, tangent = 0.0;
+      stiffness[i].evaluate(phi, spring, tangent);
+      tau[i] = spring + beta * tangent * phidot;
       d->qfrc_smooth[i] = tau[i] - d->qfrc_bias[i];
     }
     mj_solveM(m, d.get(), d->qacc, d->qfrc_smooth, 1);

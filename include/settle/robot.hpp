@@ -58,6 +58,9 @@ struct JointStiffness {
   [[nodiscard]] double torque_nm(double deflection_rad) const noexcept;
   /// Tangent stiffness dτ/dφ [N·m/rad] at φ (at a breakpoint: the slope above it).
   [[nodiscard]] double tangent_nm_per_rad(double deflection_rad) const noexcept;
+  /// Torque [N·m] and tangent [N·m/rad] at φ in one pass (the twin's inner loop).
+  void evaluate(double deflection_rad, double& torque_nm,
+                double& tangent_nm_per_rad) const noexcept;
   /// Stored energy ∫₀^φ τ dφ [J].
   [[nodiscard]] double energy_j(double deflection_rad) const noexcept;
   /// The deflection [rad] at which the spring carries `torque_nm` (inverse of torque_nm()).
