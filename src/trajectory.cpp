@@ -732,6 +732,25 @@ bool is_uniform(const JointTrajectory& trajectory) {
   return true;
 }
 
+std::string JointState::to_string() const {
+  return "JointState{" + list(position_rad) + ", " + list(velocity_rad_s) + ", " +
+         list(acceleration_rad_s2) + ", " + list(jerk_rad_s3) + "}";
+}
+
+std::string PlannedPath::to_string() const {
+  return "PlannedPath{" + trajectory.to_string() + ", " + list(departure_times_s) + ", " +
+         list(arrival_times_s) + "}";
+}
+
+std::string SegmentShaper::to_string() const {
+  return "SegmentShaper{" + format_number(start_time_s) + ", " + shaper.to_string() + "}";
+}
+
+std::string ShapeResult::to_string() const {
+  return "ShapeResult{" + trajectory.to_string() + ", " + unshaped.to_string() + ", " +
+         shaped.to_string() + ", " + (within_unshaped_peaks ? "true" : "false") + "}";
+}
+
 std::string MotionPeaks::to_string() const {
   return "MotionPeaks{" + list(velocity_rad_s) + ", " + list(acceleration_rad_s2) + ", " +
          list(jerk_rad_s3) + "}";

@@ -343,6 +343,7 @@ TEST(Streaming, RejectsBadInput) {
   const Shaper s = zv(Mode{5.0, 0.0}, 1000.0);
   const std::vector<double> six(6, 0.0);
   StreamingConfig cfg;
+  EXPECT_EQ(cfg.to_string(), "StreamingConfig{6, 1000, 1000, 32, 4}");
   EXPECT_NO_THROW(StreamingShaper(cfg, s, six));
   auto bad_config = [&](auto edit) {
     StreamingConfig c;

@@ -435,7 +435,34 @@ TEST(Plan, RejectsBadInput) {
   r.start_time_s = NAN;
   EXPECT_THROW(plan_path(r), InvalidArgument);
   EXPECT_THROW(parse_profile("bang"), InvalidArgument);
+  EXPECT_THROW(plan_move(std::vector<double>(6, 0.0), std::vector<double>(5, 0.0)),
+               InvalidArgument);
   EXPECT_EQ(parse_profile(to_string(Profile::trapezoid)), Profile::trapezoid);
+}
+
+TEST(Trajectory, ToStringReproducesTheValue) {
+  const JointTrajectory t = make_trajectory({"a"}, {0.0, 0.5}, {{0.0, 1.0}}, {{0.0, 0.0}},
+                                            {{1.0, -1.0}}, Interpolation::cubic);
+  EXPECT_EQ(t.to_string(),
+            "make_trajectory({\"a\"}, {0, 0.5}, {{0, 1}}, {{0, 0}}, {{1, -1}}, "
+            "Interpolation::cubic)");
+  ShapeOptions o;
+  o.sample_rate_hz = 125.0;
+  o.centre_delay = true;
+  EXPECT_EQ(o.to_string(), "ShapeOptions{125, true}");
+  EXPECT_EQ(one_joint(1, 2, 3).to_string(), "JointLimits{{1}, {2}, {3}, {}, {}}");
+  EXPECT_EQ(evaluate(t, 1.0).to_string(), "JointState{{1}, {0}, {0}, {0}}");
+  EXPECT_EQ((SegmentShaper{0.25, Shaper{}}).to_string(),
+            "SegmentShaper{0.25, " + Shaper{}.to_string() + "}");
+  PathRequest r;
+  r.waypoints_rad = {{0.0}, {1.0}};
+  r.limits = one_joint(1, 2, 3);
+  EXPECT_EQ(r.to_string(),
+            "PathRequest{{{0}, {1}}, JointLimits{{1}, {2}, {3}, {}, {}}, Profile::scurve, 0, 0, "
+            "{}}");
+  const PlannedPath p = plan_path(r);
+  EXPECT_EQ(p.to_string().rfind("PlannedPath{make_trajectory(", 0), 0u);
+  EXPECT_NE(shape(t, zv(Mode{2.0, 0.0})).to_string().find("MotionPeaks{"), std::string::npos);
 }
 
 TEST(Plan, Cr16Defaults) {

@@ -97,6 +97,15 @@ TEST(TrajectoryRos, YamlNumbersAreFloats) {
   EXPECT_NE(y.find("    time_from_start:\n      sec: 1\n      nanosec: 0\n"), std::string::npos);
 }
 
+TEST(TrajectoryWriters, RejectInvalidTrajectories) {
+  JointTrajectory bad = six_joint_move(25.0);
+  bad.velocities_rad_s.clear();  // not a valid trajectory any more
+  EXPECT_THROW(trajectory_to_csv(bad), InvalidArgument);
+  EXPECT_THROW(trajectory_to_ros_json(bad), InvalidArgument);
+  EXPECT_THROW(trajectory_to_ros_yaml(bad), InvalidArgument);
+  EXPECT_THROW(trajectory_to_servoj(bad), InvalidArgument);
+}
+
 TEST(TrajectoryServoJ, CommandsInDegreesAtTheCommandRate) {
   const JointTrajectory t = six_joint_move(25.0);
   const std::string s = trajectory_to_servoj(t);

@@ -106,6 +106,8 @@ struct JointState {
   /// Jerks [rad/s³]; the interpolant's jerk may step at a sample, where the value after it
   /// is reported.
   std::vector<double> jerk_rad_s3;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const JointState&, const JointState&) = default;
 };
 
@@ -220,6 +222,8 @@ struct PlannedPath {
   std::vector<double> departure_times_s;
   /// When move m reaches waypoint m + 1 and comes to rest [s]; W − 1 entries.
   std::vector<double> arrival_times_s;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const PlannedPath&, const PlannedPath&) = default;
 };
 
@@ -258,6 +262,8 @@ struct SegmentShaper {
   double start_time_s = 0.0;
   /// The segment's shaper; usually designed for the mode at the pose where the segment stops.
   Shaper shaper;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const SegmentShaper&, const SegmentShaper&) = default;
 };
 
@@ -275,6 +281,8 @@ struct ShapeResult {
   /// one positive shaper (each shaped value is a convex combination of unshaped ones);
   /// negative amplitudes, or segments whose shaped motions overlap, can break it.
   bool within_unshaped_peaks = true;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const ShapeResult&, const ShapeResult&) = default;
 };
 
