@@ -7,6 +7,7 @@ add_executable(settle_tests
   test_design.cpp
   test_robustness.cpp
   test_io.cpp
+  test_pose_model.cpp
   test_trajectory.cpp
   test_trajectory_io.cpp
 )
@@ -20,6 +21,15 @@ gtest_discover_tests(settle_tests DISCOVERY_TIMEOUT 60)
 
 # The command-line contract, exercised through the real executable.
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh $<TARGET_FILE:settle_cli>)
+add_test(NAME cli_pose_model COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_pose_model.sh $<TARGET_FILE:settle_cli>)
+
+# settle::robot and settle::twin (MuJoCo): their own binary, so the counting operator new of
+# test_twin.cpp sees only these tests.
+add_executable(settle_twin_tests test_robot.cpp test_twin.cpp)
+target_link_libraries(settle_twin_tests PRIVATE settle::twin settle::mujoco GTest::gtest_main)
+settle_warnings(settle_twin_tests)
+gtest_discover_tests(settle_twin_tests DISCOVERY_TIMEOUT 60)
+add_test(NAME cli_twin COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_twin.sh $<TARGET_FILE:settle_cli>)
 
 # The streaming filter's tests replace the global operator new (to count allocations), so
 # they get a binary of their own.

@@ -45,6 +45,10 @@ DesignRequest to_design_request(const ShaperOptions& options);
 using Register = std::function<void(CLI::App&)>;
 void register_design(CLI::App& app);
 void register_sensitivity(CLI::App& app);
+void register_fit(CLI::App& app);
+void register_predict(CLI::App& app);
+void register_modes(CLI::App& app);
+void register_simulate(CLI::App& app);
 void register_shape(CLI::App& app);
 void register_trajectory(CLI::App& app);
 
