@@ -11,8 +11,8 @@
 
 namespace settle {
 
-std::string_view to_string(Interpolation interpolation) {
-  return interpolation == Interpolation::linear ? "linear" : "hold";
+std::string_view to_string(CommandInterpolation interpolation) {
+  return interpolation == CommandInterpolation::linear ? "linear" : "hold";
 }
 
 std::string_view to_string(StepStatus status) {
@@ -78,7 +78,7 @@ void TwinConfig::validate() const {
 
 std::string TwinConfig::to_string() const {
   return "TwinConfig{" + format_number(command_rate_hz) +
-         ", Interpolation::" + std::string(settle::to_string(interpolation)) + ", " +
+         ", CommandInterpolation::" + std::string(settle::to_string(interpolation)) + ", " +
          format_number(servo_bandwidth_hz) + ", " + format_number(max_step_s) + ", " +
          accelerometer.to_string() + ", " + format_number(encoder_resolution_rad) + ", " +
          std::to_string(seed) + "}";
@@ -216,13 +216,14 @@ struct Twin::Impl {
 
   // Motor positions and speeds at time t for the motor part of the state.
   void motors_at(double t, const double* state) noexcept {
-    const double alpha = config.interpolation == Interpolation::linear
+    const double alpha = config.interpolation == CommandInterpolation::linear
                              ? std::clamp((t - period_start()) / period, 0.0, 1.0)
                              : 1.0;
     for (std::size_t j = 0; j < nm; ++j) {
       const double r = ref_from[j] + (ref_to[j] - ref_from[j]) * alpha;
-      const double rdot =
-          config.interpolation == Interpolation::linear ? (ref_to[j] - ref_from[j]) / period : 0.0;
+      const double rdot = config.interpolation == CommandInterpolation::linear
+                              ? (ref_to[j] - ref_from[j]) / period
+                              : 0.0;
       if (omega_servo > 0) {
         motor_pos[j] = state[2 * nv + j];
         motor_vel[j] = state[2 * nv + nm + j];

@@ -345,7 +345,7 @@ TEST(TwinController, ServoJInterpolationReachesEachSetpointAtThePeriodEnd) {
     EXPECT_NEAR(e[i], 0.1 + 0.2 * alpha, 1e-9);
   }
   // Hold: the motor jumps; with a servo it lags and settles.
-  c.interpolation = Interpolation::hold;
+  c.interpolation = CommandInterpolation::hold;
   Twin held(rig, c, std::vector<double>{0.0});
   held.step(std::vector<double>{0.2});
   EXPECT_EQ(held.sample_encoder_rad()[0], 0.2);

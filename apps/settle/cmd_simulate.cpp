@@ -60,7 +60,7 @@ void register_simulate(CLI::App& app) {
       ->capture_default_str();
   cmd->callback([args] {
     args->config.interpolation =
-        args->interpolation == "hold" ? Interpolation::hold : Interpolation::linear;
+        args->interpolation == "hold" ? CommandInterpolation::hold : CommandInterpolation::linear;
     const Robot robot = load_robot(args->robot, args->payload_kg);
     const CsvTable table = read_csv(args->trajectory);
     const std::size_t time_col = table.index_of("time_s");

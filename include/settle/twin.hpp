@@ -14,10 +14,10 @@
 /// clamped-motor modes of Robot::modes(), the ground truth the twin must reproduce, and the
 /// state is half as large.
 ///
-/// Controller. Setpoints arrive once per command period T. With Interpolation::linear the
+/// Controller. Setpoints arrive once per command period T. With CommandInterpolation::linear the
 /// reference moves linearly from the previous setpoint to the new one over the period
 /// (Dobot's ServoJ(t = T), UR's servoj): setpoint k is reached at (k + 1) T. With
-/// Interpolation::hold it jumps to the setpoint. The motor follows the reference through a
+/// CommandInterpolation::hold it jumps to the setpoint. The motor follows the reference through a
 /// critically damped second-order servo filter of bandwidth servo_bandwidth_hz (0: the motor
 /// is the reference).
 ///
@@ -42,7 +42,7 @@
 namespace settle {
 
 /// How the controller moves between setpoints.
-enum class Interpolation {
+enum class CommandInterpolation {
   /// Linearly from the previous setpoint to the new one over one command period (ServoJ).
   linear,
   /// Jump to the new setpoint at the start of the period (zero-order hold).
@@ -50,7 +50,7 @@ enum class Interpolation {
 };
 
 /// "linear" or "hold".
-std::string_view to_string(Interpolation interpolation);
+std::string_view to_string(CommandInterpolation interpolation);
 
 /// The TCP accelerometer: specific force (acceleration minus gravity, so +1 g up at rest) in
 /// the sensor site's frame, sampled, with white noise, clipped to the range and quantised.
@@ -81,7 +81,7 @@ struct TwinConfig {
   /// Setpoint rate of the controller [Hz], in (0, 10000]: 33 (ServoJ), 125, 500, 1000.
   double command_rate_hz = 500.0;
   /// How the reference moves between setpoints.
-  Interpolation interpolation = Interpolation::linear;
+  CommandInterpolation interpolation = CommandInterpolation::linear;
   /// Bandwidth of the motor's position servo [Hz], ≥ 0; 0 makes the motor the reference.
   double servo_bandwidth_hz = 40.0;
   /// Largest RK4 step [s], in (0, 5e-4].
