@@ -42,6 +42,7 @@ add_library(settle_core STATIC
   src/design.cpp
   src/design_ei.cpp
   src/design_si.cpp
+  src/identify.cpp src/identify_fit.cpp src/identify_signal.cpp
 )
 add_library(settle::core ALIAS settle_core)
 target_include_directories(settle_core PUBLIC

@@ -1,0 +1,1043 @@
+// Identification pipeline: data checks, window, pre-processing, estimator dispatch, mode
+// classification; stop detection, three-axis projection and the Cramér–Rao bound.
+
+#include "settle/identify.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "identify_detail.hpp"
+#include "settle/error.hpp"
+
+namespace settle {
+
+namespace {
+
+using detail::Component;
+using detail::Decimator;
+using detail::ModelFit;
+using detail::Samples;
+
+constexpr double kPi = std::numbers::pi;
+
+std::string fmt(double v) {
+  return format_number(v);
+}
+
+// The time of every sample: the given stamps, or i / rate for a uniform record (which then
+// needs no array of its own).
+class TimeAxis {
+ public:
+  explicit TimeAxis(std::span<const double> stamps) : stamps_(stamps), size_(stamps.size()) {}
+  TimeAxis(std::size_t size, double rate_hz) : size_(size), rate_hz_(rate_hz) {}
+  double operator[](std::size_t i) const {
+    return stamps_.empty() ? static_cast<double>(i) / rate_hz_ : stamps_[i];
+  }
+  [[nodiscard]] std::size_t size() const { return size_; }
+  [[nodiscard]] double front() const { return (*this)[0]; }
+  [[nodiscard]] double back() const { return (*this)[size_ - 1]; }
+  [[nodiscard]] bool stamped() const { return !stamps_.empty(); }
+  [[nodiscard]] std::span<const double> stamps() const { return stamps_; }
+  // First index whose time is >= `time` (size() if none).
+  [[nodiscard]] std::size_t index_at(double time) const {
+    if (stamped())
+      return static_cast<std::size_t>(std::lower_bound(stamps_.begin(), stamps_.end(), time) -
+                                      stamps_.begin());
+    const double k = std::ceil(time * rate_hz_ - 1e-9);
+    return k <= 0.0 ? 0 : std::min(size_, static_cast<std::size_t>(k));
+  }
+
+ private:
+  std::span<const double> stamps_;
+  std::size_t size_ = 0;
+  double rate_hz_ = 0.0;
+};
+
+void check_series(std::span<const double> time_s, std::span<const double> values,
+                  std::string_view what) {
+  if (values.size() != time_s.size()) {
+    throw InvalidData(std::string(what) + " has " + std::to_string(values.size()) +
+                      " samples but the time has " + std::to_string(time_s.size()));
+  }
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    if (!std::isfinite(values[i])) {
+      throw InvalidData(std::string(what) + " sample " + std::to_string(i) + " is " +
+                        fmt(values[i]) + "; every sample must be finite");
+    }
+  }
+}
+
+void check_time(std::span<const double> time_s) {
+  for (std::size_t i = 0; i < time_s.size(); ++i) {
+    if (!std::isfinite(time_s[i])) {
+      throw InvalidData("time sample " + std::to_string(i) + " is " + fmt(time_s[i]) +
+                        "; time must be finite");
+    }
+    if (i > 0 && !(time_s[i] > time_s[i - 1])) {
+      throw InvalidData("time does not increase at sample " + std::to_string(i) + ": " +
+                        fmt(time_s[i]) + " s after " + fmt(time_s[i - 1]) + " s");
+    }
+  }
+}
+
+double median_of(std::vector<double> v) {
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// Median of at most 4097 evenly spread samples: as robust as the full median for an offset
+// or a typical interval, without sorting a 26.667 kHz record.
+double sampled_median(std::span<const double> x) {
+  const std::size_t count = std::min<std::size_t>(x.size(), 4097);
+  std::vector<double> v(count);
+  for (std::size_t i = 0; i < count; ++i)
+    v[i] = x[count > 1 ? i * (x.size() - 1) / (count - 1) : 0];
+  return median_of(std::move(v));
+}
+
+// Median of the intervals between the stamps of [begin, end), from at most 4097 of them.
+double median_interval(const TimeAxis& t, std::size_t begin, std::size_t end) {
+  if (!t.stamped()) return t[1] - t[0];
+  const std::size_t gaps = end - begin - 1;
+  const std::size_t count = std::min<std::size_t>(gaps, 4097);
+  std::vector<double> v(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::size_t k = begin + (count > 1 ? i * (gaps - 1) / (count - 1) : 0);
+    v[i] = t[k + 1] - t[k];
+  }
+  return median_of(std::move(v));
+}
+
+// Quantisation step of the samples: the smallest non-zero step between neighbours, or an
+// integer fraction of it, when every value is an integer multiple of it from the first
+// (within 1 %); 0 when the values are not quantised.
+double detect_quantum(std::span<const double> x) {
+  double step = std::numeric_limits<double>::infinity();
+  double scale = 0.0;
+  for (std::size_t i = 0; i + 1 < x.size(); ++i) {
+    const double d = std::abs(x[i + 1] - x[i]);
+    if (d > 0.0) step = std::min(step, d);
+    scale = std::max(scale, std::abs(x[i]));
+  }
+  if (!std::isfinite(step) || step < 1e-12 * scale) return 0.0;
+  const std::size_t probes = std::min<std::size_t>(x.size(), 256);
+  for (int divisor = 1; divisor <= 4; ++divisor) {
+    const double q = step / divisor;
+    bool all = true;
+    for (std::size_t p = 0; p < probes && all; ++p) {
+      const std::size_t i = p * (x.size() - 1) / std::max<std::size_t>(1, probes - 1);
+      const double r = (x[i] - x[0]) / q;
+      all = std::abs(r - std::round(r)) < 0.01;
+    }
+    if (all) return q;
+  }
+  return 0.0;
+}
+
+// Indices of clipped samples: at or beyond the sensor range if it is known, otherwise runs
+// of at least two equal samples at the record's maximum or minimum (a saturated converter
+// repeats its end code; a free decay does not repeat its extreme).
+std::vector<std::size_t> clipped_samples(std::span<const double> x, double sensor_range) {
+  std::vector<std::size_t> out;
+  if (x.empty()) return out;
+  if (sensor_range > 0.0) {
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (std::abs(x[i]) >= sensor_range * (1.0 - 1e-9)) out.push_back(i);
+    return out;
+  }
+  const auto [lo, hi] = std::minmax_element(x.begin(), x.end());
+  if (*lo == *hi) return out;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const bool at_extreme = x[i] == *lo || x[i] == *hi;
+    const bool repeated = (i > 0 && x[i - 1] == x[i]) || (i + 1 < x.size() && x[i + 1] == x[i]);
+    if (at_extreme && repeated) out.push_back(i);
+  }
+  // An isolated extreme: the largest deviation from the median, both neighbours below half
+  // of it and beyond 8 robust standard deviations (1.4826 × MAD) of the record. A
+  // band-limited signal cannot do that, nor can Gaussian noise; a converter hitting its rail
+  // during an impact does (the measured cantilever releases show exactly this).
+  if (out.empty() && x.size() >= 3) {
+    const double mid = sampled_median(x);
+    std::vector<double> deviation(x.size());
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      deviation[i] = std::abs(x[i] - mid);
+      if (deviation[i] > deviation[k]) k = i;
+    }
+    const double dev = deviation[k];
+    const double robust_std = 1.4826 * sampled_median(deviation);
+    const bool left = k == 0 || deviation[k - 1] < 0.5 * dev;
+    const bool right = k + 1 == x.size() || deviation[k + 1] < 0.5 * dev;
+    if (left && right && dev > 8.0 * robust_std) out.push_back(k);
+  }
+  return out;
+}
+
+// Cubic Lagrange interpolation through the four neighbouring stamps (exact for cubics, so
+// its error at the rates a free decay is recorded at is far below the noise).
+std::vector<double> resample(std::span<const double> t, std::span<const double> x, double t0,
+                             double dt, std::size_t count) {
+  std::vector<double> out(count);
+  std::size_t j = 0;
+  for (std::size_t k = 0; k < count; ++k) {
+    const double tk = t0 + static_cast<double>(k) * dt;
+    while (j + 2 < t.size() && t[j + 1] <= tk) ++j;
+    const std::size_t first = j == 0 ? 0 : std::min(j - 1, t.size() >= 4 ? t.size() - 4 : 0);
+    const std::size_t last = std::min(first + 4, t.size());
+    double v = 0.0;
+    for (std::size_t a = first; a < last; ++a) {
+      double w = 1.0;
+      for (std::size_t b = first; b < last; ++b)
+        if (b != a) w *= (tk - t[b]) / (t[a] - t[b]);
+      v += w * x[a];
+    }
+    out[k] = v;
+  }
+  return out;
+}
+
+// A component, its 4 × 4 covariance block (σ, ω, a, b) and the complex filter gain at its
+// pole, as an IdentifiedMode (amplitude and phase referred back to the unfiltered signal).
+IdentifiedMode to_mode(const Component& c, const Eigen::Matrix4d& cov, std::complex<double> gain,
+                       double noise_std) {
+  IdentifiedMode m;
+  const double wn = std::hypot(c.sigma, c.omega);
+  m.frequency_hz = wn / (2.0 * kPi);
+  m.damping_ratio = c.sigma / wn;
+  const std::complex<double> fitted(c.a, -c.b);
+  const std::complex<double> amp = fitted / gain;
+  m.amplitude = std::abs(amp);
+  m.phase_rad = std::arg(amp);
+  Eigen::Vector4d gf(c.sigma / wn / (2.0 * kPi), c.omega / wn / (2.0 * kPi), 0.0, 0.0);
+  Eigen::Vector4d gz(c.omega * c.omega / (wn * wn * wn), -c.sigma * c.omega / (wn * wn * wn), 0.0,
+                     0.0);
+  const double af = std::max(std::abs(fitted), 1e-300);
+  Eigen::Vector4d ga(0.0, 0.0, c.a / af / std::abs(gain), c.b / af / std::abs(gain));
+  m.frequency_std_hz = std::sqrt(std::max(0.0, gf.dot(cov * gf)));
+  m.damping_std = std::sqrt(std::max(0.0, gz.dot(cov * gz)));
+  m.amplitude_std = std::sqrt(std::max(0.0, ga.dot(cov * ga)));
+  m.snr_db = noise_std > 0.0
+                 ? 10.0 * std::log10(m.amplitude * m.amplitude / (2.0 * noise_std * noise_std))
+                 : std::numeric_limits<double>::infinity();
+  return m;
+}
+
+Eigen::Matrix4d block_of(const Eigen::MatrixXd& cov, std::size_t k) {
+  if (cov.size() == 0) return Eigen::Matrix4d::Constant(std::numeric_limits<double>::infinity());
+  return cov.block<4, 4>(1 + 4 * static_cast<Eigen::Index>(k),
+                         1 + 4 * static_cast<Eigen::Index>(k));
+}
+
+// Two components belong to one resonance when their poles λ = −σ + iω are closer than the
+// narrower line's half-power width (σ in ω) on either side, or than half the Rayleigh
+// resolution π/T. A measured mode whose frequency and damping drift with amplitude (every
+// real structure's does) is otherwise fitted as a cluster of close components; one mode per
+// resonance, with the parameters that explain the decay best, is what a shaper needs.
+// Comparing poles, not frequencies alone, keeps a short transient (σ a hundred times larger)
+// at the same frequency apart from the mode.
+bool same_resonance(const Component& a, const Component& b, double duration) {
+  return std::hypot(a.omega - b.omega, a.sigma - b.sigma) <
+         2.0 * std::max(std::min(a.sigma, b.sigma), 0.0) + kPi / duration;
+}
+
+// At most this many components enter the nonlinear fit.
+constexpr std::size_t kMaxComponents = 16;
+
+// Undamped natural frequency [Hz] of a component.
+double natural_hz(const Component& c) {
+  return std::hypot(c.sigma, c.omega) / (2.0 * kPi);
+}
+
+// The strongest component of every resonance, at most kMaxComponents: those in the band
+// [lo, hi] Hz first (they are what is asked for), then the others (what they must be told
+// apart from), strongest first within each group.
+std::vector<Component> one_per_resonance(const Samples& s, const std::vector<Component>& comps,
+                                         double lo_hz, double hi_hz) {
+  const double duration = s.tau.back() - s.tau.front();
+  struct Ranked {
+    bool in_band;
+    double energy;
+    Component c;
+  };
+  std::vector<Ranked> ranked;
+  for (const Component& c : comps) {
+    const double f = natural_hz(c);
+    ranked.push_back({f >= lo_hz && f <= hi_hz, detail::component_energy(s, c), c});
+  }
+  std::sort(ranked.begin(), ranked.end(), [](const Ranked& a, const Ranked& b) {
+    return a.in_band != b.in_band ? a.in_band : a.energy > b.energy;
+  });
+  std::vector<Component> keep;
+  for (const Ranked& r : ranked) {
+    if (keep.size() >= kMaxComponents) break;
+    if (std::none_of(keep.begin(), keep.end(),
+                     [&](const Component& k) { return same_resonance(k, r.c, duration); }))
+      keep.push_back(r.c);
+  }
+  return keep;
+}
+
+// The fit stage shared by auto, nls and matrix-pencil: fit, then drop components that are
+// not significant (energy below `threshold` times the noise variance), are unphysical
+// (frequency outside (0, Nyquist), growing fast) or duplicated, and refit until none is.
+ModelFit fit_and_prune(const Samples& s, std::vector<Component> comps, double offset,
+                       bool nonlinear, double threshold, double noise_floor_var) {
+  ModelFit fit;
+  const double duration = s.tau.back() - s.tau.front();
+  const double nyquist = kPi * s.rate_hz;
+  // Iterations per nonlinear pass: a pass that ends with components pruned is restarted
+  // without them, so spending the full budget on it would be wasted.
+  constexpr std::size_t kPassIterations = 40, kTotalIterations = 200;
+  std::size_t spent = 0;
+  bool linear_done = false;
+  for (int pass = 0; pass < 40; ++pass) {
+    // A component must leave degrees of freedom: at most (N − 1) / 6 of them.
+    while (!comps.empty() && 1 + 6 * comps.size() > s.size()) comps.pop_back();
+    if (comps.empty()) {
+      double mean = 0.0;
+      for (double v : s.y) mean += v;
+      mean /= static_cast<double>(s.size());
+      fit = {};
+      fit.offset = mean;
+      for (double v : s.y) fit.rss += (v - mean) * (v - mean);
+      fit.noise_var =
+          std::max(fit.rss / std::max(1.0, static_cast<double>(s.size()) - 1.0), noise_floor_var);
+      return fit;
+    }
+    // The first pass is linear (amplitudes at the seeds' poles): it prunes the seeds that are
+    // noise before any nonlinear iteration is spent on them.
+    if (nonlinear && linear_done) {
+      fit = detail::nonlinear_fit(s, comps, offset, kPassIterations);
+      spent += fit.iterations;
+    } else {
+      fit = {};
+      fit.components = comps;
+      if (!detail::solve_amplitudes(s, fit.components, fit.offset, fit.rss)) {
+        comps.pop_back();
+        continue;
+      }
+      const double dof = static_cast<double>(s.size()) - static_cast<double>(1 + 4 * comps.size());
+      fit.noise_var = fit.rss / std::max(1.0, dof);
+    }
+    fit.noise_var = std::max(fit.noise_var, noise_floor_var);
+    // Strongest first, so that of two components of one resonance (often a pair cancelling
+    // each other) the weaker one goes.
+    std::vector<std::pair<double, Component>> ranked;
+    for (const Component& c : fit.components)
+      ranked.emplace_back(detail::component_energy(s, c), c);
+    std::sort(ranked.begin(), ranked.end(),
+              [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::vector<Component> keep;
+    for (const auto& [energy, c] : ranked) {
+      const bool physical = std::isfinite(c.sigma) && std::isfinite(c.omega) &&
+                            std::isfinite(c.a) && std::isfinite(c.b) && c.omega > 0.0 &&
+                            c.omega < 0.98 * nyquist && c.sigma * duration > -3.0;
+      if (!physical || !(energy >= threshold * fit.noise_var)) continue;
+      if (std::none_of(keep.begin(), keep.end(),
+                       [&](const Component& k) { return same_resonance(k, c, duration); }))
+        keep.push_back(c);
+    }
+    const bool pruned = keep.size() != fit.components.size();
+    const bool was_linear = !nonlinear || !linear_done;
+    linear_done = true;
+    if (!pruned && !nonlinear) break;
+    if (!pruned && !was_linear && (fit.converged || spent >= kTotalIterations)) break;
+    comps = pruned ? keep : fit.components;
+    offset = fit.offset;
+  }
+  return fit;
+}
+
+// Amplitudes of the seeds by linear least squares, then one seed per resonance. When the
+// seeds are too many for the samples or degenerate, the amplitudes come from each seed alone.
+void seed_amplitudes(const Samples& s, std::vector<Component>& seeds, double& offset, double lo_hz,
+                     double hi_hz) {
+  double rss = 0.0;
+  if (!detail::solve_amplitudes(s, seeds, offset, rss)) {
+    for (Component& c : seeds) {
+      std::vector<Component> one{c};
+      double o = 0.0;
+      if (detail::solve_amplitudes(s, one, o, rss)) c = one.front();
+    }
+    double mean = 0.0;
+    for (double v : s.y) mean += v;
+    offset = mean / static_cast<double>(s.size());
+  }
+  seeds = one_per_resonance(s, seeds, lo_hz, hi_hz);
+}
+
+struct Outcome {
+  std::vector<IdentifiedMode> modes;
+  std::vector<IdentifiedMode> persistent;
+  bool too_few_cycles = false;
+};
+
+}  // namespace
+
+std::string_view to_string(IdentifyMethod method) {
+  switch (method) {
+    case IdentifyMethod::automatic:
+      return "auto";
+    case IdentifyMethod::matrix_pencil:
+      return "matrix-pencil";
+    case IdentifyMethod::log_decrement:
+      return "log-decrement";
+    case IdentifyMethod::two_peak:
+      return "two-peak";
+    case IdentifyMethod::nls:
+      return "nls";
+  }
+  return "?";
+}
+
+IdentifyMethod parse_identify_method(std::string_view name) {
+  for (IdentifyMethod m : kAllIdentifyMethods)
+    if (to_string(m) == name) return m;
+  std::string known;
+  for (IdentifyMethod m : kAllIdentifyMethods)
+    known += (known.empty() ? "" : ", ") + std::string(to_string(m));
+  throw InvalidArgument("unknown identification method '" + std::string(name) +
+                        "' (known: " + known + ")");
+}
+
+std::string_view to_string(IdentifyStatus status) {
+  switch (status) {
+    case IdentifyStatus::ok:
+      return "ok";
+    case IdentifyStatus::no_signal:
+      return "no-signal";
+    case IdentifyStatus::no_decaying_mode:
+      return "no-decaying-mode";
+    case IdentifyStatus::too_few_cycles:
+      return "too-few-cycles";
+  }
+  return "?";
+}
+
+Mode IdentifiedMode::mode() const {
+  Mode m{frequency_hz, damping_ratio};
+  m.validate("identified mode");
+  return m;
+}
+
+std::string IdentifiedMode::to_string() const {
+  return "IdentifiedMode{" + fmt(frequency_hz) + ", " + fmt(damping_ratio) + ", " + fmt(amplitude) +
+         ", " + fmt(phase_rad) + ", " + fmt(frequency_std_hz) + ", " + fmt(damping_std) + ", " +
+         fmt(amplitude_std) + ", " + fmt(snr_db) + "}";
+}
+
+std::string Segment::to_string() const {
+  return "Segment{" + fmt(start_s) + ", " + fmt(end_s) + ", " + std::to_string(begin) + ", " +
+         std::to_string(end) + "}";
+}
+
+std::string Stop::to_string() const {
+  return "Stop{" + std::to_string(index) + ", " + fmt(time_s) + ", " + std::to_string(end_index) +
+         ", " + fmt(end_s) + "}";
+}
+
+void IdentifyOptions::validate() const {
+  if (modes > 32)
+    throw InvalidArgument("number of modes " + std::to_string(modes) + " must be in [0, 32]");
+  if (band_hz) {
+    if (!std::isfinite(band_hz->low) || !std::isfinite(band_hz->high) || band_hz->low < 0.0 ||
+        !(band_hz->high > band_hz->low)) {
+      throw InvalidArgument("identification band " + fmt(band_hz->low) + ":" + fmt(band_hz->high) +
+                            " Hz must satisfy 0 <= LO < HI, finite");
+    }
+  }
+  if (start_s && !std::isfinite(*start_s))
+    throw InvalidArgument("window start " + fmt(*start_s) + " s must be finite");
+  if (end_s && !std::isfinite(*end_s))
+    throw InvalidArgument("window end " + fmt(*end_s) + " s must be finite");
+  if (start_s && end_s && !(*end_s > *start_s)) {
+    throw InvalidArgument("window end " + fmt(*end_s) + " s must come after its start " +
+                          fmt(*start_s) + " s");
+  }
+  if (!std::isfinite(sensor_range) || sensor_range < 0.0)
+    throw InvalidArgument("sensor range " + fmt(sensor_range) +
+                          " must be finite and >= 0 (0 = detect)");
+  if (!std::isfinite(quantum) || quantum < 0.0)
+    throw InvalidArgument("quantisation step " + fmt(quantum) +
+                          " must be finite and >= 0 (0 = detect)");
+  if (!(samples_per_cycle >= 8.0 && samples_per_cycle <= 40.0))
+    throw InvalidArgument("samples per cycle " + fmt(samples_per_cycle) + " must be in [8, 40]");
+  if (!(noise_floor_ratio > 0.0 && noise_floor_ratio <= 100.0))
+    throw InvalidArgument("noise floor ratio " + fmt(noise_floor_ratio) + " must be in (0, 100]");
+}
+
+void StopOptions::validate() const {
+  if (!(speed_threshold_rad_s > 0.0) || !std::isfinite(speed_threshold_rad_s))
+    throw InvalidArgument("stop speed threshold " + fmt(speed_threshold_rad_s) +
+                          " rad/s must be finite and > 0");
+  if (!(min_rest_s >= 0.0) || !std::isfinite(min_rest_s))
+    throw InvalidArgument("minimum rest " + fmt(min_rest_s) + " s must be finite and >= 0");
+}
+
+namespace {
+
+// The noise floor a decaying component is compared with: the white noise of the fitted
+// samples (standard deviation floor_std at rate_hz) within the component's own bandwidth,
+// max(σ/π, 1/T) Hz: what an envelope detector tuned to it sees.
+double component_floor(const Component& c, double floor_std, double window_s, double rate_hz) {
+  const double bandwidth_hz = std::max(c.sigma / kPi, 1.0 / window_s);
+  return floor_std * std::sqrt(std::min(1.0, 2.0 * bandwidth_hz / rate_hz));
+}
+
+IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
+                             const IdentifyOptions& options) {
+  const std::size_t n = x.size();
+  if (n < 16)
+    throw InvalidData("the record has " + std::to_string(n) + " samples; at least 16 are needed");
+  IdentifyResult result;
+  result.method = options.method;
+  const auto finish = [&](IdentifyStatus status, std::string message) {
+    result.status = status;
+    result.message = std::move(message);
+    return result;
+  };
+
+  // 1. The part of the record the options allow; nothing to do if it does not vary.
+  const std::size_t b0 = options.start_s ? t.index_at(*options.start_s) : 0;
+  const std::size_t e0 = options.end_s ? std::min(n, t.index_at(*options.end_s) + 1) : n;
+  if (e0 <= b0 + 1) {
+    throw InvalidArgument("the window " + fmt(options.start_s.value_or(t.front())) + " .. " +
+                          fmt(options.end_s.value_or(t.back())) +
+                          " s holds no samples of the record (" + fmt(t.front()) + " .. " +
+                          fmt(t.back()) + " s)");
+  }
+  const std::span<const double> xw = x.subspan(b0, e0 - b0);
+  result.sample_rate_hz = 1.0 / median_interval(t, b0, e0);
+  result.quantum = options.quantum > 0.0 ? options.quantum : detect_quantum(xw);
+  result.segment = {t[b0], t[e0 - 1], b0, e0};
+  const auto [lo_it, hi_it] = std::minmax_element(xw.begin(), xw.end());
+  if (*hi_it - *lo_it <= result.quantum * 1.000001) {
+    result.offset = 0.5 * (*lo_it + *hi_it);
+    return finish(IdentifyStatus::no_signal, "the signal is constant (" + fmt(result.offset) +
+                                                 ") over " + fmt(t[b0]) + " .. " + fmt(t[e0 - 1]) +
+                                                 " s: nothing vibrates");
+  }
+
+  // 2. Clipped samples: the window starts after the last one.
+  const std::vector<std::size_t> clipped = clipped_samples(xw, options.sensor_range);
+  result.clipped_samples = clipped.size();
+  const std::size_t first = clipped.empty() ? b0 : b0 + clipped.back() + 1;
+  const auto too_short = [&](std::size_t from, std::size_t to) {
+    result.segment = {t[std::min(from, n - 1)], t[to - 1], from, to};
+    return finish(IdentifyStatus::too_few_cycles,
+                  "the decay window " + fmt(t[std::min(from, n - 1)]) + " .. " + fmt(t[to - 1]) +
+                      " s is too short to identify a mode in");
+  };
+  if (e0 < first + 16) return too_short(first, e0);
+
+  // 3. Uniform samples from there: the input itself, or a cubic resampling of non-uniform
+  //    stamps (jitter above 0.1 % of the median interval; below that it is the rounding of
+  //    printed time stamps).
+  const double dt_med = median_interval(t, first, e0);
+  double jitter = 0.0;
+  if (t.stamped()) {
+    for (std::size_t i = first + 1; i < e0; ++i)
+      jitter = std::max(jitter, std::abs(t[i] - t[i - 1] - dt_med));
+  }
+  const bool uniform = jitter <= 1e-3 * dt_med;
+  std::vector<double> resampled;
+  std::span<const double> u0;  // still carrying the offset (removed after filtering)
+  double rate = 0.0;
+  if (uniform) {
+    u0 = x.subspan(first, e0 - first);
+    rate = static_cast<double>(e0 - first - 1) / (t[e0 - 1] - t[first]);
+  } else {
+    rate = 1.0 / dt_med;
+    const auto count = static_cast<std::size_t>(std::floor((t[e0 - 1] - t[first]) * rate)) + 1;
+    resampled = resample(t.stamps().subspan(first, e0 - first), x.subspan(first, e0 - first),
+                         t[first], dt_med, count);
+    u0 = resampled;
+    result.resampled = true;
+  }
+  result.sample_rate_hz = rate;
+  const double offset0 = sampled_median(u0);
+
+  // 4. Band: the given one, or up to the highest spectral peak that clears the noise and lies
+  //    within −20 dB of the strongest (the N strongest with `modes` = N). The record is
+  //    band-limited to 1.25 times that and decimated to samples_per_cycle samples per cycle
+  //    of it, by a linear-phase FIR whose edges are discarded: an FIR maps e^{λt} to
+  //    H(λ) e^{λt} exactly once its support lies inside the decay, so frequency and damping
+  //    pass untouched and the amplitude is corrected by H(λ) (a forward–backward IIR would
+  //    leave start-up transients that decay only slowly).
+  const double record_s = static_cast<double>(u0.size() - 1) / rate;
+  const double fmin = options.band_hz ? options.band_hz->low : 0.0;
+  double f_high = 0.0;
+  if (options.band_hz) {
+    f_high = std::min(options.band_hz->high, 0.45 * rate);
+  } else {
+    const auto peaks = detail::spectral_peaks(u0, rate, 1.5 / record_s, 0.45 * rate);
+    for (std::size_t i = 0; i < peaks.size(); ++i) {
+      const bool wanted =
+          options.modes > 0 ? i < options.modes : peaks[i].relative_amplitude >= 0.1;
+      if (wanted) f_high = std::max(f_high, peaks[i].frequency_hz);
+    }
+    if (f_high <= 0.0) f_high = 0.45 * rate;
+  }
+  const double passband = std::min(1.25 * f_high, 0.45 * rate);
+  const double f_report_hi = options.band_hz ? options.band_hz->high : passband;
+  double f_dominant = 0.0;  // the strongest spectral peak in the band, for the envelope
+  for (const auto& p : detail::spectral_peaks(u0, rate, std::max(fmin, 1.5 / record_s),
+                                              std::min(f_report_hi, 0.45 * rate))) {
+    f_dominant = p.frequency_hz;
+    break;
+  }
+  auto factor = static_cast<std::size_t>(std::floor(rate / (options.samples_per_cycle * f_high)));
+  auto design = [&] {
+    if (factor < 2) factor = 1;
+    return detail::design_decimator(rate, factor, passband);
+  };
+  Decimator dec = design();
+  while (factor >= 2 && dec.taps.size() + 12 * factor > u0.size()) {
+    factor /= 2;
+    dec = design();
+  }
+
+  // 5. Start of the decay, unless given: where the envelope of the band-limited signal first
+  //    reaches 80 % of its largest value (the decay after the largest motion). The envelope
+  //    is √(y² + (y'/ω)²) at the dominant frequency, so the start does not wait up to a
+  //    quarter cycle for the signal to swing out; a decay that starts with the record starts
+  //    at its first sample.
+  std::size_t skip = 0;
+  if (!options.start_s) {
+    const std::vector<double> smooth =
+        factor >= 2 ? detail::decimate(u0, dec) : std::vector<double>(u0.begin(), u0.end());
+    const double step_rate = rate / static_cast<double>(factor);
+    const double w = 2.0 * kPi * (f_dominant > 0.0 ? f_dominant : f_high);
+    std::vector<double> envelope(smooth.size());
+    for (std::size_t j = 0; j < smooth.size(); ++j) {
+      const std::size_t a = j == 0 ? 0 : j - 1, b = std::min(j + 1, smooth.size() - 1);
+      const double slope = (smooth[b] - smooth[a]) * step_rate /
+                           static_cast<double>(std::max<std::size_t>(b - a, 1));
+      envelope[j] = std::hypot(smooth[j] - offset0, slope / w);
+    }
+    const double peak = *std::max_element(envelope.begin(), envelope.end());
+    std::size_t j = 0;
+    while (j + 1 < envelope.size() && envelope[j] < 0.8 * peak) ++j;
+    skip = j == 0 ? 0 : (factor >= 2 ? j * factor + dec.delay() : j);
+  }
+  const std::span<const double> u = u0.subspan(std::min(skip, u0.size()));
+  const double t0 = t[first] + static_cast<double>(skip) / rate;
+  const std::size_t start = uniform ? first + skip : std::min(t.index_at(t0 - 1e-9 / rate), e0 - 1);
+  if (u.size() < 16) return too_short(start, e0);
+  while (factor >= 2 && dec.taps.size() + 12 * factor > u.size()) {
+    factor /= 2;
+    dec = design();
+  }
+  result.decimation = factor;
+
+  // 6. The samples the estimators see (τ relative to t0): decimated, offset removed. The
+  //    nonlinear fit uses the actual stamps when nothing is filtered.
+  Samples grid;
+  grid.rate_hz = rate / static_cast<double>(factor);
+  grid.y = factor >= 2 ? detail::decimate(u, dec) : std::vector<double>(u.begin(), u.end());
+  for (double& v : grid.y) v -= offset0;
+  for (std::size_t j = 0; j < grid.y.size(); ++j)
+    grid.tau.push_back((static_cast<double>(j * factor) + static_cast<double>(dec.delay())) / rate);
+  Samples fitted = grid;
+  if (!uniform && factor == 1) {
+    fitted.uniform = false;
+    fitted.tau.clear();
+    fitted.y.clear();
+    for (std::size_t i = start; i < e0; ++i) {
+      fitted.tau.push_back(t[i] - t0);
+      fitted.y.push_back(x[i] - offset0);
+    }
+  }
+  result.fit_sample_rate_hz = grid.rate_hz;
+  double tap_energy = 0.0;
+  for (double h : dec.taps) tap_energy += h * h;
+  double mean_square = 0.0;
+  for (double v : fitted.y) mean_square += v * v;
+  mean_square /= static_cast<double>(fitted.size());
+  // Below this the residual cannot be: quantisation noise, and a 120 dB dynamic range.
+  const double noise_floor_var =
+      std::max(result.quantum * result.quantum / 12.0 * tap_energy, 1e-12 * mean_square);
+
+  // 7. Estimate; end the window where the envelope meets the noise floor; refit.
+  const bool model_based = options.method == IdentifyMethod::automatic ||
+                           options.method == IdentifyMethod::nls ||
+                           options.method == IdentifyMethod::matrix_pencil;
+  ModelFit fit;
+  std::vector<Component> seeds;
+  std::size_t order = 0;
+  double floor_std = 0.0;
+  std::size_t end = e0;
+  for (int pass = 0; pass < 3; ++pass) {
+    if (fitted.size() < 12) return too_short(start, end);
+    // Significance: a component must carry this many times the noise variance in energy.
+    // A component fitted to white noise collects about 2 ln N (the largest of N periodogram
+    // ordinates, with damping as a further free parameter), so 2 ln N + 20 keeps false
+    // modes out (none in the white-noise tests) while a mode at 0 dB SNR passes easily.
+    const double threshold = 2.0 * std::log(static_cast<double>(fitted.size())) + 20.0;
+    switch (options.method) {
+      case IdentifyMethod::automatic:
+      case IdentifyMethod::matrix_pencil:
+        if (pass == 0 || options.method == IdentifyMethod::matrix_pencil) {
+          seeds = detail::matrix_pencil(grid.y, grid.rate_hz, 2 * options.modes, order);
+          if (seeds.empty() && options.method == IdentifyMethod::automatic) {
+            seeds = detail::periodogram_seeds(grid.y, grid.rate_hz,
+                                              std::max<std::size_t>(options.modes, 8), 0.0,
+                                              0.5 * grid.rate_hz, 10.0);
+          }
+          seed_amplitudes(fitted, seeds, fit.offset, fmin, f_report_hi);
+        } else {
+          seeds = fit.components;
+        }
+        fit = fit_and_prune(fitted, seeds, fit.offset, options.method == IdentifyMethod::automatic,
+                            threshold, noise_floor_var);
+        break;
+      case IdentifyMethod::nls:
+        if (pass == 0) {
+          seeds = detail::periodogram_seeds(grid.y, grid.rate_hz,
+                                            std::max<std::size_t>(options.modes, 8), 1.5 / record_s,
+                                            0.5 * grid.rate_hz, 10.0);
+          order = 2 * seeds.size();
+          seed_amplitudes(fitted, seeds, fit.offset, fmin, f_report_hi);
+        } else {
+          seeds = fit.components;
+        }
+        fit = fit_and_prune(fitted, seeds, fit.offset, true, threshold, noise_floor_var);
+        break;
+      case IdentifyMethod::log_decrement:
+      case IdentifyMethod::two_peak: {
+        const double noise = detail::periodogram_noise_std(grid.y);
+        fit = options.method == IdentifyMethod::log_decrement ? detail::log_decrement(grid, noise)
+                                                              : detail::two_peak(grid, noise);
+        order = fit.components.size() * 2;
+        break;
+      }
+    }
+    // The noise floor: the median of the residual's periodogram. Unlike the residual
+    // variance it ignores what the model misses near the modes (a mode drifting with its
+    // amplitude leaves narrow-band residue there), so it measures the noise alone.
+    floor_std =
+        std::max(detail::periodogram_noise_std(detail::residuals(grid, fit.offset, fit.components)),
+                 std::sqrt(noise_floor_var));
+    if (!model_based || fit.components.empty()) break;
+    // The window ends where the last decaying component meets the floor in its own band.
+    // (Against the per-sample floor it would end far too early at low SNR: what lies beyond
+    // a cut at x = σ t_cut is a fixed fraction e^{−2x}(1 + 2x + 2x²) of the information about
+    // the damping, whatever the noise.)
+    const double window_s = fitted.tau.back() - fitted.tau.front();
+    double tau_cut = -1.0;
+    bool decaying = false;
+    for (const Component& c : fit.components) {
+      if (c.sigma <= 0.0) continue;
+      decaying = true;
+      const double floor =
+          options.noise_floor_ratio * component_floor(c, floor_std, window_s, grid.rate_hz);
+      tau_cut = std::max(tau_cut, std::log(std::max(c.amplitude() / floor, 1.0)) / c.sigma);
+    }
+    if (!decaying) break;
+    std::size_t cut = 0;
+    while (cut < fitted.size() && fitted.tau[cut] <= tau_cut) ++cut;
+    const std::size_t min_keep = std::max<std::size_t>(24, 12 * fit.components.size());
+    if (cut >= fitted.size() || cut < min_keep || cut > fitted.size() * 9 / 10) break;
+    const double tau_end = fitted.tau[cut - 1];
+    fitted.y.resize(cut);
+    fitted.tau.resize(cut);
+    std::size_t keep_grid = 0;
+    while (keep_grid < grid.size() && grid.tau[keep_grid] <= tau_end + 1e-12) ++keep_grid;
+    grid.y.resize(keep_grid);
+    grid.tau.resize(keep_grid);
+    end = std::min(end, t.index_at(t0 + tau_end + static_cast<double>(dec.delay()) / rate) + 1);
+  }
+  result.model_order = order;
+  result.iterations =
+      options.method == IdentifyMethod::automatic || options.method == IdentifyMethod::nls
+          ? fit.iterations
+          : 0;
+  result.converged = fit.converged;
+  result.fit_samples = fitted.size();
+  result.segment = {t0, t[end - 1], start, end};
+  result.offset = offset0 + fit.offset;
+  if (fit.covariance.size() == 0 && !fit.components.empty())
+    fit.covariance = detail::model_covariance(fitted, fit.offset, fit.components, fit.noise_var);
+  result.noise_std = std::sqrt(fit.noise_var / tap_energy);
+  result.misfit = floor_std > 0.0 ? std::sqrt(fit.noise_var) / floor_std : 1.0;
+  double tss = 0.0, mean = 0.0;
+  for (double v : fitted.y) mean += v;
+  mean /= static_cast<double>(fitted.size());
+  for (double v : fitted.y) tss += (v - mean) * (v - mean);
+  result.r_squared = tss > 0.0 ? std::clamp(1.0 - fit.rss / tss, 0.0, 1.0) : 0.0;
+
+  // 8. Classify: in the band, at least two cycles above the noise, decaying significantly.
+  Outcome outcome;
+  const double fit_duration = fitted.tau.back() - fitted.tau.front() + 1.0 / grid.rate_hz;
+  const double noise_correction = dec.noise_correction();
+  for (std::size_t k = 0; k < fit.components.size(); ++k) {
+    const Component& c = fit.components[k];
+    const std::complex<double> gain = dec.gain({-c.sigma, c.omega});
+    const Eigen::Matrix4d cov = block_of(fit.covariance, k) * noise_correction;
+    const IdentifiedMode m = to_mode(c, cov, gain, result.noise_std);
+    if (m.frequency_hz < fmin || m.frequency_hz > f_report_hi) continue;
+    // Cycles above the noise: over the window, or until the envelope meets the floor if that
+    // comes first (a release transient decays within a cycle).
+    double visible_s = fit_duration;
+    if (c.sigma > 0.0) {
+      const double floor = component_floor(c, floor_std, fit_duration, grid.rate_hz);
+      visible_s = std::min(visible_s, std::log(std::max(c.amplitude() / floor, 1.0)) / c.sigma);
+    }
+    if (c.omega / (2.0 * kPi) * visible_s < 2.0) {
+      outcome.too_few_cycles = true;
+      continue;
+    }
+    const bool decaying = m.damping_ratio > 0.0 && m.damping_ratio > 2.0 * m.damping_std;
+    (decaying ? outcome.modes : outcome.persistent).push_back(m);
+  }
+  const auto by_amplitude = [](const IdentifiedMode& a, const IdentifiedMode& b) {
+    return a.amplitude > b.amplitude;
+  };
+  std::sort(outcome.modes.begin(), outcome.modes.end(), by_amplitude);
+  std::sort(outcome.persistent.begin(), outcome.persistent.end(), by_amplitude);
+  if (options.modes > 0 && outcome.modes.size() > options.modes)
+    outcome.modes.resize(options.modes);
+  result.persistent = outcome.persistent;
+  const std::string where =
+      " in " + fmt(result.segment.start_s) + " .. " + fmt(result.segment.end_s) + " s";
+  if (outcome.modes.empty()) {
+    if (outcome.too_few_cycles) {
+      return finish(IdentifyStatus::too_few_cycles,
+                    "the oscillation" + where +
+                        " spans fewer than two cycles above the noise; its frequency and "
+                        "damping cannot be identified");
+    }
+    std::string why = "no decaying mode" + where;
+    if (options.band_hz)
+      why += " between " + fmt(options.band_hz->low) + " and " + fmt(options.band_hz->high) + " Hz";
+    if (!outcome.persistent.empty()) {
+      why += " (a persistent oscillation at " + fmt(outcome.persistent.front().frequency_hz) +
+             " Hz does not decay)";
+    } else if (!fit.components.empty()) {
+      const auto strongest = std::max_element(
+          fit.components.begin(), fit.components.end(),
+          [](const Component& a, const Component& b) { return a.amplitude() < b.amplitude(); });
+      why += " (the strongest component, outside the band, is at " + fmt(natural_hz(*strongest)) +
+             " Hz)";
+    } else {
+      why += ": nothing rises above the noise (" + fmt(result.noise_std) + " rms)";
+    }
+    return finish(IdentifyStatus::no_decaying_mode, why);
+  }
+  result.modes = outcome.modes;
+  result.status = IdentifyStatus::ok;
+  if (options.modes > result.modes.size()) {
+    result.message = std::to_string(options.modes) + " modes asked for, " +
+                     std::to_string(result.modes.size()) + " found";
+  }
+  if (result.misfit > 3.0) {
+    result.message += std::string(result.message.empty() ? "" : "; ") + "the residual is " +
+                      fmt(std::round(result.misfit * 10.0) / 10.0) +
+                      " times the noise floor: the modes are not constant over the window "
+                      "(frequency or damping drifting with amplitude?); a shorter window gives "
+                      "the modes at the start of the decay";
+  }
+  if (!result.converged) {
+    result.message += std::string(result.message.empty() ? "" : "; ") +
+                      "the nonlinear fit stopped at its iteration limit";
+  }
+  return result;
+}
+
+}  // namespace
+
+IdentifyResult identify(std::span<const double> time_s, std::span<const double> signal,
+                        const IdentifyOptions& options) {
+  options.validate();
+  check_time(time_s);
+  check_series(time_s, signal, "signal");
+  return identify_impl(TimeAxis(time_s), signal, options);
+}
+
+IdentifyResult identify(std::span<const double> signal, double sample_rate_hz,
+                        const IdentifyOptions& options) {
+  if (!std::isfinite(sample_rate_hz) || !(sample_rate_hz > 0.0))
+    throw InvalidArgument("sample rate " + fmt(sample_rate_hz) + " Hz must be finite and > 0");
+  options.validate();
+  for (std::size_t i = 0; i < signal.size(); ++i) {
+    if (!std::isfinite(signal[i])) {
+      throw InvalidData("signal sample " + std::to_string(i) + " is " + fmt(signal[i]) +
+                        "; every sample must be finite");
+    }
+  }
+  return identify_impl(TimeAxis(signal.size(), sample_rate_hz), signal, options);
+}
+
+std::vector<double> principal_direction(std::span<const std::vector<double>> axes,
+                                        std::size_t begin, std::size_t end) {
+  if (axes.empty()) throw InvalidData("principal direction of no axes");
+  for (std::size_t k = 0; k < axes.size(); ++k) {
+    if (axes[k].size() != axes[0].size())
+      throw InvalidData("axis " + std::to_string(k) + " has " + std::to_string(axes[k].size()) +
+                        " samples, axis 0 has " + std::to_string(axes[0].size()));
+  }
+  if (!(end > begin + 1) || end > axes[0].size())
+    throw InvalidData("principal direction over samples [" + std::to_string(begin) + ", " +
+                      std::to_string(end) + ") of " + std::to_string(axes[0].size()));
+  const auto k = static_cast<Eigen::Index>(axes.size());
+  Eigen::VectorXd mean = Eigen::VectorXd::Zero(k);
+  for (Eigen::Index a = 0; a < k; ++a) {
+    for (std::size_t i = begin; i < end; ++i) mean(a) += axes[static_cast<std::size_t>(a)][i];
+    mean(a) /= static_cast<double>(end - begin);
+  }
+  Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(k, k);
+  for (std::size_t i = begin; i < end; ++i) {
+    Eigen::VectorXd v(k);
+    for (Eigen::Index a = 0; a < k; ++a) v(a) = axes[static_cast<std::size_t>(a)][i] - mean(a);
+    cov += v * v.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(cov);
+  Eigen::VectorXd d = eig.eigenvectors().col(k - 1);
+  Eigen::Index largest = 0;
+  d.cwiseAbs().maxCoeff(&largest);
+  if (d(largest) < 0) d = -d;
+  return {d.data(), d.data() + k};
+}
+
+IdentifyResult identify_principal(std::span<const double> time_s,
+                                  std::span<const std::vector<double>> axes,
+                                  const IdentifyOptions& options) {
+  options.validate();
+  check_time(time_s);
+  if (axes.empty()) throw InvalidData("no axes to identify");
+  for (std::size_t k = 0; k < axes.size(); ++k)
+    check_series(time_s, axes[k], "axis " + std::to_string(k));
+  const std::size_t n = time_s.size();
+  if (n < 16)
+    throw InvalidData("the record has " + std::to_string(n) + " samples; at least 16 are needed");
+  auto index_at = [&](double time) {
+    return static_cast<std::size_t>(std::lower_bound(time_s.begin(), time_s.end(), time) -
+                                    time_s.begin());
+  };
+  const std::size_t b0 = options.start_s ? index_at(*options.start_s) : 0;
+  const std::size_t e0 = options.end_s ? std::min(n, index_at(*options.end_s) + 1) : n;
+  if (e0 <= b0 + 1) throw InvalidArgument("the window holds no samples of the record");
+  // The start of the decay from the magnitude of the motion, after clipping on any axis.
+  std::vector<double> magnitude(n, 0.0);
+  double quantum = options.quantum;
+  std::size_t first_valid = b0;
+  for (const auto& axis : axes) {
+    const std::span<const double> w(axis.data() + b0, e0 - b0);
+    const double med = sampled_median(w);
+    for (std::size_t i = b0; i < e0; ++i) magnitude[i] += (axis[i] - med) * (axis[i] - med);
+    const auto clipped = clipped_samples(w, options.sensor_range);
+    if (!clipped.empty()) first_valid = std::max(first_valid, b0 + clipped.back() + 1);
+    if (options.quantum == 0.0) quantum = std::max(quantum, detect_quantum(w));
+  }
+  std::size_t start = b0;
+  if (!options.start_s) {
+    const double peak = *std::max_element(magnitude.begin() + static_cast<std::ptrdiff_t>(b0),
+                                          magnitude.begin() + static_cast<std::ptrdiff_t>(e0));
+    while (start < e0 && magnitude[start] < 0.64 * peak) ++start;  // 0.8² of the squared norm
+  }
+  start = std::min(std::max(start, first_valid), e0 - 2);
+  const std::vector<double> d = principal_direction(axes, start, e0);
+  std::vector<double> projected(n, 0.0);
+  for (std::size_t a = 0; a < axes.size(); ++a)
+    for (std::size_t i = 0; i < n; ++i) projected[i] += d[a] * axes[a][i];
+  IdentifyOptions o = options;
+  o.start_s = time_s[start];
+  o.sensor_range = 0.0;
+  o.quantum = quantum;
+  IdentifyResult r = identify(time_s, projected, o);
+  r.direction = d;
+  return r;
+}
+
+std::vector<Stop> find_stops(std::span<const double> time_s,
+                             std::span<const std::vector<double>> joints,
+                             const StopOptions& options) {
+  options.validate();
+  check_time(time_s);
+  if (joints.empty()) throw InvalidData("no joint commands to find stops in");
+  for (std::size_t j = 0; j < joints.size(); ++j)
+    check_series(time_s, joints[j], "joint " + std::to_string(j) + " command");
+  const std::size_t n = time_s.size();
+  std::vector<bool> moving(n > 0 ? n - 1 : 0, false);
+  for (std::size_t i = 0; i + 1 < n; ++i) {
+    const double dt = time_s[i + 1] - time_s[i];
+    for (const auto& q : joints)
+      moving[i] = moving[i] || std::abs(q[i + 1] - q[i]) / dt > options.speed_threshold_rad_s;
+  }
+  std::vector<Stop> stops;
+  for (std::size_t i = 0; i + 1 < moving.size(); ++i) {
+    if (!(moving[i] && !moving[i + 1])) continue;
+    const std::size_t index = i + 1;  // first sample of the rest
+    std::size_t k = index;
+    while (k < moving.size() && !moving[k]) ++k;
+    const std::size_t end_index = k < moving.size() ? k + 1 : n;
+    if (time_s[end_index - 1] - time_s[index] >= options.min_rest_s)
+      stops.push_back({index, time_s[index], end_index, time_s[end_index - 1]});
+  }
+  return stops;
+}
+
+std::vector<IdentifyResult> identify_stops(std::span<const double> time_s,
+                                           std::span<const double> signal,
+                                           std::span<const std::vector<double>> joints,
+                                           const IdentifyOptions& options,
+                                           const StopOptions& stop_options) {
+  options.validate();
+  check_series(time_s, signal, "signal");
+  std::vector<IdentifyResult> out;
+  for (const Stop& s : find_stops(time_s, joints, stop_options)) {
+    IdentifyOptions o = options;
+    o.start_s = std::max(s.time_s, options.start_s.value_or(s.time_s));
+    o.end_s = std::min(s.end_s, options.end_s.value_or(s.end_s));
+    if (!(*o.end_s > *o.start_s)) continue;
+    out.push_back(identify(time_s, signal, o));
+  }
+  return out;
+}
+
+std::vector<IdentifiedMode> cramer_rao_bound(std::span<const IdentifiedMode> modes,
+                                             double sample_rate_hz, std::size_t samples,
+                                             double noise_std, bool unknown_offset) {
+  if (!std::isfinite(sample_rate_hz) || !(sample_rate_hz > 0.0))
+    throw InvalidArgument("sample rate " + fmt(sample_rate_hz) + " Hz must be finite and > 0");
+  if (!std::isfinite(noise_std) || !(noise_std > 0.0))
+    throw InvalidArgument("noise standard deviation " + fmt(noise_std) + " must be finite and > 0");
+  if (modes.empty()) throw InvalidArgument("the Cramér–Rao bound needs at least one mode");
+  if (samples < 1 + 4 * modes.size() + 1)
+    throw InvalidArgument(std::to_string(samples) + " samples are too few for " +
+                          std::to_string(modes.size()) + " modes");
+  Samples s;
+  s.rate_hz = sample_rate_hz;
+  for (std::size_t i = 0; i < samples; ++i) {
+    s.tau.push_back(static_cast<double>(i) / sample_rate_hz);
+    s.y.push_back(0.0);
+  }
+  std::vector<Component> comps;
+  for (std::size_t k = 0; k < modes.size(); ++k) {
+    const IdentifiedMode& m = modes[k];
+    Mode{m.frequency_hz, m.damping_ratio}.validate("mode " + std::to_string(k));
+    if (!std::isfinite(m.amplitude) || !(m.amplitude > 0.0))
+      throw InvalidArgument("amplitude " + fmt(m.amplitude) + " of mode " + std::to_string(k) +
+                            " must be finite and > 0");
+    const double wn = 2.0 * kPi * m.frequency_hz;
+    comps.push_back({m.damping_ratio * wn, wn * std::sqrt(1.0 - m.damping_ratio * m.damping_ratio),
+                     m.amplitude * std::cos(m.phase_rad), -m.amplitude * std::sin(m.phase_rad)});
+  }
+  Eigen::MatrixXd cov =
+      detail::model_covariance(s, 0.0, comps, noise_std * noise_std, unknown_offset);
+  if (cov.size() == 0) throw InvalidArgument("the Fisher information of these modes is singular");
+  std::vector<IdentifiedMode> out;
+  for (std::size_t k = 0; k < modes.size(); ++k) {
+    IdentifiedMode m = to_mode(comps[k], block_of(cov, k), 1.0, noise_std);
+    m.frequency_hz = modes[k].frequency_hz;
+    m.damping_ratio = modes[k].damping_ratio;
+    m.amplitude = modes[k].amplitude;
+    m.phase_rad = modes[k].phase_rad;
+    out.push_back(m);
+  }
+  return out;
+}
+
+}  // namespace settle

@@ -1,0 +1,265 @@
+// Signal processing for identification: FFT, the decimating low-pass filter, spectra.
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "identify_detail.hpp"
+
+namespace settle::detail {
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+std::size_t next_pow2(std::size_t n) {
+  std::size_t p = 1;
+  while (p < n) p <<= 1;
+  return p;
+}
+
+// Modified Bessel function of the first kind, order 0 (power series; converges for the
+// arguments a Kaiser window uses, |x| ≤ 20, to full double precision).
+double bessel_i0(double x) {
+  double sum = 1.0, term = 1.0;
+  const double q = 0.25 * x * x;
+  for (int k = 1; k < 200; ++k) {
+    term *= q / (static_cast<double>(k) * static_cast<double>(k));
+    sum += term;
+    if (term < 1e-17 * sum) break;
+  }
+  return sum;
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// |Hann-windowed FFT|² of the mean-removed samples, zero-padded to `pad` times the next power
+// of two; also returns Σw² for the noise normalisation.
+std::vector<double> hann_power(std::span<const double> y, std::size_t pad, double& sum_w2) {
+  const std::size_t n = y.size();
+  double mean = 0.0;
+  for (double v : y) mean += v;
+  mean /= static_cast<double>(n);
+  std::vector<std::complex<double>> a(next_pow2(n) * pad);
+  sum_w2 = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double w =
+        0.5 - 0.5 * std::cos(2.0 * kPi * (static_cast<double>(i) + 0.5) / static_cast<double>(n));
+    a[i] = w * (y[i] - mean);
+    sum_w2 += w * w;
+  }
+  fft(a);
+  std::vector<double> p(a.size() / 2 + 1);
+  for (std::size_t k = 0; k < p.size(); ++k) p[k] = std::norm(a[k]);
+  return p;
+}
+
+}  // namespace
+
+void fft(std::vector<std::complex<double>>& a) {
+  const std::size_t n = a.size();
+  for (std::size_t i = 1, j = 0; i < n; ++i) {
+    std::size_t bit = n >> 1;
+    for (; j & bit; bit >>= 1) j ^= bit;
+    j ^= bit;
+    if (i < j) std::swap(a[i], a[j]);
+  }
+  // Butterflies in real arithmetic: std::complex's operator* checks for NaN/inf (a call to
+  // __muldc3 per product), which made this five times slower.
+  auto* d = reinterpret_cast<double*>(a.data());
+  std::vector<double> wr(n / 2), wi(n / 2);
+  for (std::size_t k = 0; k < n / 2; ++k) {
+    wr[k] = std::cos(-2.0 * kPi * static_cast<double>(k) / static_cast<double>(n));
+    wi[k] = std::sin(-2.0 * kPi * static_cast<double>(k) / static_cast<double>(n));
+  }
+  for (std::size_t len = 2; len <= n; len <<= 1) {
+    const std::size_t half = len / 2, stride = n / len;
+    for (std::size_t i = 0; i < n; i += len) {
+      for (std::size_t k = 0; k < half; ++k) {
+        const double c = wr[k * stride], s = wi[k * stride];
+        double* u = d + 2 * (i + k);
+        double* v = d + 2 * (i + k + half);
+        const double vr = v[0] * c - v[1] * s, vi = v[0] * s + v[1] * c;
+        v[0] = u[0] - vr;
+        v[1] = u[1] - vi;
+        u[0] += vr;
+        u[1] += vi;
+      }
+    }
+  }
+}
+
+std::complex<double> Decimator::gain(std::complex<double> lambda) const {
+  std::complex<double> g = 0.0;
+  const double c = static_cast<double>(delay());
+  for (std::size_t m = 0; m < taps.size(); ++m)
+    g += taps[m] * std::exp(lambda * ((static_cast<double>(m) - c) / rate_hz));
+  return g;
+}
+
+double Decimator::noise_correction() const {
+  double s = 0.0;
+  for (double h : taps) s += h * h;
+  return 1.0 / (static_cast<double>(factor) * s);
+}
+
+Decimator design_decimator(double rate_hz, std::size_t factor, double passband_hz) {
+  Decimator d;
+  d.factor = factor;
+  d.rate_hz = rate_hz;
+  if (factor <= 1) {
+    d.taps = {1.0};
+    return d;
+  }
+  // Cutoff at the decimated Nyquist frequency, stopband from rate/D − passband: what lies in
+  // the transition band aliases only above the passband, so the modes of interest are
+  // untouched while the filter stays short (≈ 6 decimated samples), and the noise density
+  // in the passband is kept, so the information about the modes is kept too.
+  const double out_rate = rate_hz / static_cast<double>(factor);
+  const double cutoff = 0.5 * out_rate;
+  const double transition = std::max(out_rate - 2.0 * passband_hz, 0.05 * out_rate);
+  const double attenuation_db = 70.0;
+  const double beta = 0.1102 * (attenuation_db - 8.7);
+  const double dw = 2.0 * kPi * transition / rate_hz;
+  auto length = static_cast<std::size_t>(std::ceil((attenuation_db - 7.95) / (2.285 * dw))) + 1;
+  if (length % 2 == 0) ++length;
+  const double c = 0.5 * static_cast<double>(length - 1);
+  const double i0_beta = bessel_i0(beta);
+  d.taps.resize(length);
+  double sum = 0.0;
+  for (std::size_t m = 0; m < length; ++m) {
+    const double x = static_cast<double>(m) - c;
+    const double arg = 2.0 * cutoff / rate_hz * x;
+    const double sinc = x == 0.0 ? 1.0 : std::sin(kPi * arg) / (kPi * arg);
+    const double r = x / c;
+    const double w = bessel_i0(beta * std::sqrt(std::max(0.0, 1.0 - r * r))) / i0_beta;
+    d.taps[m] = sinc * w;
+    sum += d.taps[m];
+  }
+  for (double& h : d.taps) h /= sum;  // unit gain at DC: the offset passes unchanged
+  return d;
+}
+
+std::vector<double> decimate(std::span<const double> x, const Decimator& d) {
+  const std::size_t m = d.taps.size();
+  std::vector<double> out;
+  if (x.size() < m) return out;
+  out.reserve((x.size() - m) / d.factor + 1);
+  const Eigen::Map<const Eigen::VectorXd> taps(d.taps.data(), static_cast<Eigen::Index>(m));
+  for (std::size_t start = 0; start + m <= x.size(); start += d.factor)
+    out.push_back(taps.dot(
+        Eigen::Map<const Eigen::VectorXd>(x.data() + start, static_cast<Eigen::Index>(m))));
+  return out;
+}
+
+std::vector<SpectralPeak> spectral_peaks(std::span<const double> x, double rate_hz, double fmin_hz,
+                                         double fmax_hz) {
+  // A coarse look only (which modes are there, how far up the spectrum reaches): averaging
+  // blocks down to ~2 kHz and capping the length keeps it cheap for 26.667 kHz records.
+  const auto block = static_cast<std::size_t>(std::max(1.0, std::floor(rate_hz / 2048.0)));
+  const double rate0 = rate_hz / static_cast<double>(block);
+  std::vector<double> y;
+  y.reserve(x.size() / block);
+  for (std::size_t i = 0; i + block <= x.size() && y.size() < 32768; i += block) {
+    double s = 0.0;
+    for (std::size_t k = 0; k < block; ++k) s += x[i + k];
+    y.push_back(s / static_cast<double>(block));
+  }
+  std::vector<SpectralPeak> peaks;
+  if (y.size() < 8) return peaks;
+  double sum_w2 = 0.0;
+  const std::vector<double> p = hann_power(y, 2, sum_w2);
+  const double df = rate0 / static_cast<double>(2 * (p.size() - 1));
+  // A peak must clear the noise: white-noise bins are exponential with mean median / ln 2,
+  // so a threshold of ln(100 · bins) times that lets a noise bin through once in 100 records.
+  std::vector<double> bins(p.begin() + 1, p.end() - 1);
+  const auto mid = bins.begin() + static_cast<std::ptrdiff_t>(bins.size() / 2);
+  std::nth_element(bins.begin(), mid, bins.end());
+  const double noise = *mid / std::numbers::ln2;
+  const double floor = std::log(100.0 * static_cast<double>(p.size())) * noise;
+  double largest = 0.0;
+  for (std::size_t k = 1; k + 1 < p.size(); ++k) {
+    const double f = static_cast<double>(k) * df;
+    if (f < fmin_hz || f > fmax_hz) continue;
+    if (p[k] >= p[k - 1] && p[k] > p[k + 1] && p[k] > floor) {
+      peaks.push_back({f, std::sqrt(p[k])});
+      largest = std::max(largest, std::sqrt(p[k]));
+    }
+  }
+  if (largest <= 0.0) return {};
+  for (auto& pk : peaks) pk.relative_amplitude /= largest;
+  std::sort(peaks.begin(), peaks.end(), [](const SpectralPeak& a, const SpectralPeak& b) {
+    return a.relative_amplitude > b.relative_amplitude;
+  });
+  if (peaks.size() > 64) peaks.resize(64);
+  return peaks;
+}
+
+double periodogram_noise_std(std::span<const double> y) {
+  if (y.size() < 8) return 0.0;
+  double sum_w2 = 0.0;
+  const std::vector<double> p = hann_power(y, 1, sum_w2);
+  // For white noise each bin is exponential with mean σ² Σw², so its median is ln 2 times that.
+  const std::vector<double> bins(p.begin() + 1, p.end() - 1);
+  return std::sqrt(median_of(bins) / (std::numbers::ln2 * sum_w2));
+}
+
+std::vector<Component> periodogram_seeds(std::span<const double> y, double rate_hz,
+                                         std::size_t max_count, double fmin_hz, double fmax_hz,
+                                         double threshold) {
+  std::vector<Component> seeds;
+  const std::size_t n = y.size();
+  if (n < 8) return seeds;
+  double sum_w2 = 0.0;
+  const std::vector<double> p = hann_power(y, 4, sum_w2);
+  const std::vector<double> bins(p.begin() + 1, p.end() - 1);
+  const double noise = median_of(bins) / std::numbers::ln2;
+  const double df = rate_hz / static_cast<double>(2 * (p.size() - 1));
+  struct Peak {
+    std::size_t k;
+    double power;
+  };
+  std::vector<Peak> found;
+  for (std::size_t k = 1; k + 1 < p.size(); ++k) {
+    const double f = static_cast<double>(k) * df;
+    if (f < fmin_hz || f > fmax_hz) continue;
+    if (p[k] >= p[k - 1] && p[k] > p[k + 1] && p[k] > threshold * noise) found.push_back({k, p[k]});
+  }
+  std::sort(found.begin(), found.end(),
+            [](const Peak& a, const Peak& b) { return a.power > b.power; });
+  const double duration = static_cast<double>(n) / rate_hz;
+  std::vector<double> taken;
+  for (const Peak& pk : found) {
+    if (seeds.size() >= max_count) break;
+    const std::size_t k = pk.k;
+    // Side lobes of a stronger line are local maxima too: skip what lies within its Hann
+    // main lobe (2 bins of the unpadded length) and the first side lobes (3 bins).
+    const double fk = static_cast<double>(k) * df;
+    if (std::any_of(taken.begin(), taken.end(),
+                    [&](double f) { return std::abs(f - fk) < 3.5 / duration; }))
+      continue;
+    taken.push_back(fk);
+    // Parabolic interpolation of log power: the peak frequency to a fraction of a bin.
+    const double l0 = std::log(p[k - 1] + 1e-300), l1 = std::log(p[k] + 1e-300),
+                 l2 = std::log(p[k + 1] + 1e-300);
+    const double den = l0 - 2.0 * l1 + l2;
+    const double shift = den < 0.0 ? std::clamp(0.5 * (l0 - l2) / den, -0.5, 0.5) : 0.0;
+    const double f = (static_cast<double>(k) + shift) * df;
+    // Half-power width minus the Hann main lobe's (1.44 bins of the unpadded length): for a
+    // Lorentzian line the full width at half power is σ/π [Hz].
+    std::size_t lo = k, hi = k;
+    while (lo > 1 && p[lo] > 0.5 * p[k]) --lo;
+    while (hi + 2 < p.size() && p[hi] > 0.5 * p[k]) ++hi;
+    const double width = static_cast<double>(hi - lo) * df - 1.44 / duration;
+    const double sigma = kPi * std::max(width, 0.5 / duration);
+    seeds.push_back({sigma, 2.0 * kPi * f, 0.0, 0.0});
+  }
+  return seeds;
+}
+
+}  // namespace settle::detail
