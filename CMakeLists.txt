@@ -46,6 +46,7 @@ add_library(settle_core STATIC
   src/pose_model.cpp
   src/trajectory.cpp
   src/streaming.cpp
+  src/identify.cpp src/identify_fit.cpp src/identify_signal.cpp
 )
 add_library(settle::core ALIAS settle_core)
 target_include_directories(settle_core PUBLIC
