@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
   register_simulate(app);
   register_shape(app);
   register_trajectory(app);
+  register_evaluate(app);
+  register_demo(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -1,0 +1,524 @@
+// settle demo: the paper's experiments on the twin, ours beside them, in one command.
+// (a) the single-joint rig (Table 1), (b) the CR16 pose model (Table 3) and suppression at one
+// pose (Table 4) and at the paper's ten poses (Table 5), (c) the random-pose evaluation.
+// Prints the tables, writes DIR/report.html (inline SVG plots) and DIR/results.json.
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <thread>
+
+#include "cli.hpp"
+#include "evaluation_output.hpp"
+#include "settle/error.hpp"
+#include "settle/evaluation.hpp"
+#include "settle/identify.hpp"
+#include "settle/io.hpp"
+#include "settle/pose_model.hpp"
+#include "settle/twin.hpp"
+#include "svg_plot.hpp"
+
+namespace settle::cli {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct DemoArgs {
+  std::string out = "settle-demo";
+  bool quick = false;
+  std::size_t threads = 0;
+};
+
+// The paper's published numbers (paper.txt, Tables 1, 3, 4, 5), for side-by-side tables.
+struct PaperPoint {
+  double q_deg[6];
+  double payload_kg;
+  double omega_est, omega_meas, omega_err_pct, zeta_est, zeta_meas, zeta_err_pct;  // Table 3
+  double zv_pct, zvd_pct, ei_pct;                                                  // Table 5
+};
+constexpr PaperPoint kPaperPoints[] = {
+    {{0, 0, 0, 0, 0, 0}, 8, 58.28, 76.28, 30.88, 0.0089, 0.0106, 19.10, 25.82, 40.73, 43.02},
+    {{0, 30, 0, 0, 0, 0}, 8, 62.53, 63.53, 1.590, 0.0091, 0.0087, 4.390, 55.46, 78.07, 77.41},
+    {{0, 30, 30, 0, 0, 0}, 8, 68.34, 64.34, 5.850, 0.0089, 0.0108, 21.34, 49.25, 66.67, 66.57},
+    {{0, 30, 30, 30, 0, 0}, 8, 69.07, 73.07, 5.790, 0.0091, 0.0092, 1.090, 45.58, 62.60, 65.44},
+    {{0, 30, 30, 30, 30, 0}, 8, 69.89, 62.89, 10.01, 0.0094, 0.0088, 6.380, 38.67, 62.89, 10.01},
+    {{0, 60, 30, 30, 0, 0}, 8, 69.15, 59.15, 14.46, 0.0099, 0.0088, 11.11, 39.85, 57.92, 57.34},
+    {{0, 60, 30, 60, 0, 0}, 8, 69.73, 62.73, 10.03, 0.0100, 0.0086, 14.00, 37.86, 65.14, 68.30},
+    {{0, 60, 30, 60, 30, 0}, 8, 70.02, 77.02, 9.990, 0.0087, 0.0086, 1.140, 40.05, 60.25, 62.37},
+    {{0, 60, 60, 0, 0, 0}, 8, 76.46, 82.46, 7.840, 0.0092, 0.0101, 9.780, 36.72, 59.98, 62.95},
+    {{0, 90, 0, 0, 0, 0}, 16, 58.46, 44.05, 24.65, 0.0099, 0.0094, 5.050, 28.43, 45.89, 46.07},
+};
+// Table 1 (rig) and Table 4 (CR16 at one pose): reductions [%] and times below 10 % [s].
+constexpr double kPaperRigPeak = 1.263, kPaperRig[3] = {59.7, 68.9, 70.3},
+                 kPaperRigTime[3] = {0.255, 0.37, 0.395};
+constexpr double kPaperCrPeakG = 0.4692, kPaperCr[3] = {32.8, 60.6, 61.1},
+                 kPaperCrTime[3] = {0.13, 0.19, 0.17};
+
+std::vector<double> pose_of(const PaperPoint& p) {
+  std::vector<double> q;
+  for (double d : p.q_deg) q.push_back(d * kDeg);
+  return q;
+}
+
+std::string fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+// Decimates a trace for plotting (every k-th point so at most ~1500 remain).
+PlotSeries trace_series(const MoveMetrics& m, const std::string& label) {
+  PlotSeries s;
+  s.label = label;
+  const std::size_t k = std::max<std::size_t>(1, m.trace_time_s.size() / 1500);
+  for (std::size_t i = 0; i < m.trace_time_s.size(); i += k) {
+    s.x.push_back(m.trace_time_s[i]);
+    s.y.push_back(m.trace_mps2[i]);
+  }
+  s.width = 1.2;
+  return s;
+}
+
+Plot traces_plot(const std::string& title, const std::vector<MoveMetrics>& runs) {
+  Plot p;
+  p.title = title;
+  p.x_label = "time after the unshaped command ends [s]";
+  p.y_label = "|a - a_rest| [m/s^2]";
+  for (const MoveMetrics& m : runs) p.series.push_back(trace_series(m, m.shaper));
+  p.width_px = 1000;
+  p.height_px = 340;
+  return p;
+}
+
+Plot sensitivity_plot(const std::string& title, const std::vector<Shaper>& shapers,
+                      const Mode& mode) {
+  Plot p;
+  p.title = title;
+  p.x_label = "frequency / design frequency";
+  p.y_label = "residual vibration V [%]";
+  for (const Shaper& s : shapers) {
+    PlotSeries ser;
+    ser.label = s.name;
+    for (int i = 0; i <= 300; ++i) {
+      const double r = 0.5 + i / 300.0;
+      ser.x.push_back(r);
+      ser.y.push_back(100 * residual_vibration(s, Mode{r * mode.frequency_hz, mode.damping_ratio}));
+    }
+    p.series.push_back(ser);
+  }
+  p.y_min = 0;
+  p.y_max = 100;
+  return p;
+}
+
+// A dataset of the twin's modal truth on a grid (stand-in for the calibration on the twin,
+// see the report): first-mode frequency and damping of Robot::modes() at every grid pose.
+CalibrationDataset truth_grid(const RobotDescription& d, bool quick, std::size_t threads) {
+  std::vector<double> payloads = quick ? std::vector<double>{0, 16} : std::vector<double>{0, 8, 16};
+  const double step = quick ? 30 : 15;
+  struct Item {
+    JointPose q;
+    double m;
+  };
+  std::vector<Item> items;
+  for (double m : payloads)
+    for (double a2 = 0; a2 <= 90 + 1e-9; a2 += step)
+      for (double a3 = 0; a3 <= 90 + 1e-9; a3 += step)
+        for (double a4 = 0; a4 <= 90 + 1e-9; a4 += 2 * step)
+          for (double a5 = 0; a5 <= 90 + 1e-9; a5 += 2 * step)
+            items.push_back({{0, a2 * kDeg, a3 * kDeg, a4 * kDeg, a5 * kDeg, 0}, m});
+  CalibrationDataset ds;
+  ds.samples.resize(items.size());
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    std::vector<std::unique_ptr<Robot>> robots;
+    for (double m : payloads) robots.push_back(std::make_unique<Robot>(d, default_payload(d, m)));
+    for (std::size_t i; (i = next++) < items.size();) {
+      const std::size_t r = static_cast<std::size_t>(
+          std::find(payloads.begin(), payloads.end(), items[i].m) - payloads.begin());
+      const ElasticMode m =
+          robots[r]->modes(std::vector<double>(items[i].q.begin(), items[i].q.end())).modes.front();
+      CalibrationSample& s = ds.samples[i];
+      s.pose_rad = items[i].q;
+      s.payload_kg = items[i].m;
+      s.frequency_hz = m.frequency_hz;
+      s.damping_ratio = m.damping_ratio;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (std::size_t k = 0; k < threads; ++k) pool.emplace_back(work);
+  for (auto& t : pool) t.join();
+  return ds;
+}
+
+std::string table_row(const std::vector<std::string>& cells) {
+  std::string s = "<tr>";
+  for (const auto& c : cells) s += "<td>" + html_escape(c) + "</td>";
+  return s + "</tr>\n";
+}
+std::string table_head(const std::vector<std::string>& cells) {
+  std::string s = "<tr>";
+  for (const auto& c : cells) s += "<th>" + html_escape(c) + "</th>";
+  return s + "</tr>\n";
+}
+
+void run_demo(const DemoArgs& args) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::size_t threads =
+      args.threads ? args.threads : std::max(1u, std::thread::hardware_concurrency());
+  std::filesystem::create_directories(args.out);
+  nlohmann::ordered_json results;
+  std::string html, text;
+  auto say = [&](const std::string& s) {
+    std::cout << s << std::flush;
+    text += s;
+  };
+  char line[512];
+
+  // ---- (a) the single-joint rig: Table 1 ------------------------------------------------
+  say("== (a) single-joint rig: 45 deg move, mode identified from the unshaped run ==\n");
+  const Robot rig = load_robot("rig", 0.0);
+  MoveOptions rig_o;
+  rig_o.record_s = args.quick ? 3.0 : 6.0;
+  rig_o.seed = 11;
+  const MoveSpec rig_move{{0.0}, {45 * kDeg}, 0.0};
+  // Identify from the unshaped run's accelerometer, as on the real rig.
+  const JointTrajectory rig_cmd =
+      resample(plan_move(rig_move.from_rad, rig_move.to_rad,
+                         JointLimits{{rig.limits()[0].max_speed_rad_s},
+                                     {rig.limits()[0].max_speed_rad_s / 0.25},
+                                     {rig.limits()[0].max_speed_rad_s / 0.25 / 0.05},
+                                     {rig.limits()[0].lower_rad},
+                                     {rig.limits()[0].upper_rad}}),
+               rig_o.command_rate_hz);
+  TwinConfig rig_cfg;
+  rig_cfg.command_rate_hz = rig_o.command_rate_hz;
+  rig_cfg.accelerometer.sample_rate_hz = rig_o.accel_rate_hz;
+  rig_cfg.seed = rig_o.seed;
+  const SimulationLog rig_log =
+      simulate(rig, rig_cfg, JointCommand{rig_cmd.time_s, rig_cmd.positions_rad}, rig_o.record_s);
+  IdentifyOptions io;
+  io.start_s = rig_cmd.end_time_s() + 1.0 / rig_o.command_rate_hz;
+  io.modes = 1;
+  const std::vector<std::vector<double>> rig_axes(rig_log.acc_mps2.begin(), rig_log.acc_mps2.end());
+  const IdentifyResult rig_id = identify_principal(rig_log.time_s, rig_axes, io);
+  if (!rig_id.ok()) throw NoResult("rig identification failed: " + rig_id.message);
+  const Mode rig_mode = rig_id.modes.front().mode();
+  const Mode rig_truth = rig.modes(rig_move.to_rad).modes.front().to_mode();
+  std::snprintf(line, sizeof line,
+                "identified f = %.4f Hz (omega %.3f rad/s), zeta = %.5f; modal truth %.4f Hz, "
+                "%.5f; paper 17.872 rad/s, 0.0089\n",
+                rig_mode.frequency_hz, rig_mode.omega_rad_s(), rig_mode.damping_ratio,
+                rig_truth.frequency_hz, rig_truth.damping_ratio);
+  say(line);
+  std::vector<Shaper> rig_shapers;
+  for (ShaperKind k : {ShaperKind::zv, ShaperKind::zvd, ShaperKind::ei}) {
+    DesignRequest r;
+    r.kind = k;
+    r.modes = {rig_mode};
+    r.sample_rate_hz = rig_o.command_rate_hz;
+    rig_shapers.push_back(design(r));
+  }
+  const std::vector<MoveMetrics> rig_runs = compare_shapers(rig, rig_move, rig_shapers, rig_o);
+  say("Table 1   peak [m/s^2]  reduction  below 10 % [s]  | paper: peak  reduction  below 10 %\n");
+  nlohmann::ordered_json t1 = nlohmann::ordered_json::array();
+  std::string t1h = table_head({"shaper", "peak [m/s²]", "reduction", "below 10 % [s]",
+                                "paper peak", "paper reduction", "paper below 10 % [s]"});
+  for (std::size_t s = 0; s < rig_runs.size(); ++s) {
+    const MoveMetrics& m = rig_runs[s];
+    const double red = 100 * reduction(rig_runs[0], m);
+    const std::string pr = s ? fmt("%.1f %%", kPaperRig[s - 1]) : "/";
+    const std::string pt = s ? fmt("%.3f", kPaperRigTime[s - 1]) : "/";
+    const std::string pp =
+        s ? fmt("%.3f", kPaperRigPeak * (1 - kPaperRig[s - 1] / 100)) : fmt("%.3f", kPaperRigPeak);
+    std::snprintf(line, sizeof line, "%-6s    %10.3f  %8.1f %%  %14.3f  |        %s  %9s  %10s\n",
+                  m.shaper.c_str(), m.peak_residual_mps2, red, m.settle_time_s, pp.c_str(),
+                  pr.c_str(), pt.c_str());
+    say(line);
+    t1.push_back({{"shaper", m.shaper},
+                  {"peak_mps2", m.peak_residual_mps2},
+                  {"reduction", red / 100},
+                  {"settle_s", m.settle_time_s},
+                  {"settled", m.settled}});
+    t1h += table_row({m.shaper, fmt("%.3f", m.peak_residual_mps2), s ? fmt("%.1f %%", red) : "/",
+                      fmt("%.3f", m.settle_time_s), pp, pr, pt});
+  }
+  results["rig"] = {
+      {"identified",
+       {{"frequency_hz", rig_mode.frequency_hz}, {"damping_ratio", rig_mode.damping_ratio}}},
+      {"truth",
+       {{"frequency_hz", rig_truth.frequency_hz}, {"damping_ratio", rig_truth.damping_ratio}}},
+      {"table1", t1}};
+  html +=
+      "<h2>(a) Single-joint rig — Table 1</h2>\n<p>45° move at 500 Hz; mode identified "
+      "from the unshaped run's accelerometer: " +
+      fmt("%.4f Hz", rig_mode.frequency_hz) + ", ζ = " + fmt("%.5f", rig_mode.damping_ratio) +
+      " (modal truth " + fmt("%.4f Hz", rig_truth.frequency_hz) +
+      ", ζ = " + fmt("%.5f", rig_truth.damping_ratio) + "; paper 2.844 Hz, 0.0089).</p>\n<table>" +
+      t1h + "</table>\n" + render_svg(traces_plot("Rig: residual acceleration", rig_runs)) +
+      render_svg(
+          sensitivity_plot("Rig shapers: sensitivity at ζ = " + fmt("%.4f", rig_mode.damping_ratio),
+                           rig_shapers, rig_mode));
+
+  // ---- (b) CR16: pose model, Tables 3, 4, 5 -------------------------------------------------
+  say("\n== (b) CR16: pose model from the twin's modal truth on the grid ==\n");
+  const RobotDescription cr = read_robot_description("cr16");
+  const CalibrationDataset ds = truth_grid(cr, args.quick, threads);
+  const QuadraticPoseModel model = fit_quadratic(ds);
+  write_pose_model(std::filesystem::path(args.out) / "model.json", model, std::nullopt);
+  std::snprintf(line, sizeof line,
+                "grid: %zu poses (J2, J3 every %g deg, J4, J5 every %g deg over 0-90, payloads "
+                "%s kg); quadratic model (log targets) -> %s/model.json\n",
+                ds.samples.size(), args.quick ? 30.0 : 15.0, args.quick ? 60.0 : 30.0,
+                args.quick ? "0,16" : "0,8,16", args.out.c_str());
+  say(line);
+  say("Table 3   pose q2..q5 [deg]  m   w_pred  w_true  err%  | paper err%   z_pred   z_true   "
+      "err%  | paper err%\n");
+  nlohmann::ordered_json t3 = nlohmann::ordered_json::array();
+  std::string t3h = table_head({"θ2..θ5 [°]", "m [kg]", "ω̂ [rad/s]", "ω twin [rad/s]", "Δω",
+                                "paper Δω", "ζ̂", "ζ twin", "Δζ", "paper Δζ"});
+  std::vector<ModePrediction> preds;
+  std::vector<Mode> truths;
+  for (const PaperPoint& p : kPaperPoints) {
+    const Robot robot(cr, default_payload(cr, p.payload_kg));
+    const std::vector<double> q = pose_of(p);
+    JointPose jp{};
+    std::copy(q.begin(), q.end(), jp.begin());
+    const ModePrediction pr = model.predict(jp, p.payload_kg);
+    const Mode tr = robot.modes(q).modes.front().to_mode();
+    preds.push_back(pr);
+    truths.push_back(tr);
+    const double ew = 100 * std::abs(pr.frequency_hz - tr.frequency_hz) / tr.frequency_hz;
+    const double ez = 100 * std::abs(pr.damping_ratio - tr.damping_ratio) / tr.damping_ratio;
+    const std::string pose = fmt("%g", p.q_deg[1]) + "/" + fmt("%g", p.q_deg[2]) + "/" +
+                             fmt("%g", p.q_deg[3]) + "/" + fmt("%g", p.q_deg[4]);
+    std::snprintf(line, sizeof line,
+                  "          %-16s %4.0f  %6.2f  %6.2f  %4.2f  |   %6.2f    %.5f  %.5f  %5.2f  "
+                  "|   %5.2f\n",
+                  pose.c_str(), p.payload_kg, pr.mode().omega_rad_s(), tr.omega_rad_s(), ew,
+                  p.omega_err_pct, pr.damping_ratio, tr.damping_ratio, ez, p.zeta_err_pct);
+    say(line);
+    t3.push_back({{"pose_deg", p.q_deg},
+                  {"payload_kg", p.payload_kg},
+                  {"omega_pred_rad_s", pr.mode().omega_rad_s()},
+                  {"omega_true_rad_s", tr.omega_rad_s()},
+                  {"omega_error", ew / 100},
+                  {"paper_omega_error", p.omega_err_pct / 100},
+                  {"zeta_pred", pr.damping_ratio},
+                  {"zeta_true", tr.damping_ratio},
+                  {"zeta_error", ez / 100},
+                  {"paper_zeta_error", p.zeta_err_pct / 100}});
+    t3h += table_row({pose, fmt("%g", p.payload_kg), fmt("%.2f", pr.mode().omega_rad_s()),
+                      fmt("%.2f", tr.omega_rad_s()), fmt("%.2f %%", ew),
+                      fmt("%.2f %%", p.omega_err_pct), fmt("%.5f", pr.damping_ratio),
+                      fmt("%.5f", tr.damping_ratio), fmt("%.2f %%", ez),
+                      fmt("%.2f %%", p.zeta_err_pct)});
+  }
+  results["table3"] = t3;
+
+  // Table 4 and 5: a 30°/30° J2/J3 move ending at each paper point, shapers from the model.
+  MoveOptions cr_o;
+  cr_o.record_s = args.quick ? 1.5 : 4.0;
+  cr_o.seed = 21;
+  auto move_to = [](const std::vector<double>& target, double payload) {
+    std::vector<double> from = target;
+    from[1] -= 30 * kDeg;
+    from[2] -= 30 * kDeg;
+    return MoveSpec{from, target, payload};
+  };
+  std::vector<std::vector<MoveMetrics>> t5runs(std::size(kPaperPoints));
+  std::vector<std::vector<Shaper>> t5shapers(std::size(kPaperPoints));
+  {
+    std::atomic<std::size_t> next{0};
+    std::mutex mu;
+    std::exception_ptr failure;
+    auto work = [&] {
+      for (std::size_t i; (i = next++) < std::size(kPaperPoints);) {
+        try {
+          const PaperPoint& p = kPaperPoints[i];
+          const Robot robot(cr, default_payload(cr, p.payload_kg));
+          std::vector<Shaper> s = evaluation_shapers(preds[i], cr_o.command_rate_hz);
+          s.pop_back();  // the paper's three: ZV, ZVD, EI
+          MoveOptions o = cr_o;
+          o.seed += i;
+          t5runs[i] = compare_shapers(robot, move_to(pose_of(p), p.payload_kg), s, o);
+          t5shapers[i] = s;
+        } catch (...) {
+          const std::lock_guard lock(mu);
+          failure = std::current_exception();
+        }
+      }
+    };
+    std::vector<std::thread> pool;
+    for (std::size_t k = 0; k < threads; ++k) pool.emplace_back(work);
+    for (auto& t : pool) t.join();
+    if (failure) std::rethrow_exception(failure);
+  }
+  // Table 4: the paper's point 2 (θ2 = 30°, 8 kg), where its model was most accurate.
+  const std::size_t t4i = 1;
+  const std::vector<MoveMetrics>& t4 = t5runs[t4i];
+  say("\nTable 4 (q = 0/30/0/0/0/0 deg, 8 kg)  peak [g]  reduction  below 10 % [s]  | paper: "
+      "peak [g]  reduction  below 10 %\n");
+  nlohmann::ordered_json t4j = nlohmann::ordered_json::array();
+  std::string t4h = table_head({"shaper", "peak [g]", "reduction", "below 10 % [s]",
+                                "paper peak [g]", "paper reduction", "paper below 10 % [s]"});
+  for (std::size_t s = 0; s < t4.size(); ++s) {
+    const MoveMetrics& m = t4[s];
+    const double red = 100 * reduction(t4[0], m);
+    const std::string pp =
+        fmt("%.4f", s ? kPaperCrPeakG * (1 - kPaperCr[s - 1] / 100) : kPaperCrPeakG);
+    const std::string pr = s ? fmt("%.1f %%", kPaperCr[s - 1]) : "/";
+    const std::string pt = s ? fmt("%.2f", kPaperCrTime[s - 1]) : "/";
+    std::snprintf(line, sizeof line, "%-6s %37.4f  %8.1f %%  %14.3f  |  %14s  %9s  %10s\n",
+                  m.shaper.c_str(), m.peak_residual_mps2 / kStandardGravity, red, m.settle_time_s,
+                  pp.c_str(), pr.c_str(), pt.c_str());
+    say(line);
+    t4j.push_back({{"shaper", m.shaper},
+                   {"peak_g", m.peak_residual_mps2 / kStandardGravity},
+                   {"reduction", red / 100},
+                   {"settle_s", m.settle_time_s},
+                   {"settled", m.settled}});
+    t4h += table_row({m.shaper, fmt("%.4f", m.peak_residual_mps2 / kStandardGravity),
+                      s ? fmt("%.1f %%", red) : "/", fmt("%.3f", m.settle_time_s), pp, pr, pt});
+  }
+  results["table4"] = t4j;
+  say("\nTable 5   q2..q5 [deg]   m    ZV %   ZVD %   EI %  | paper ZV %  ZVD %   EI %\n");
+  nlohmann::ordered_json t5 = nlohmann::ordered_json::array();
+  std::string t5h =
+      table_head({"θ2..θ5 [°]", "m [kg]", "ZV", "ZVD", "EI", "paper ZV", "paper ZVD", "paper EI"});
+  double sum_ours = 0, sum_paper = 0;
+  for (std::size_t i = 0; i < std::size(kPaperPoints); ++i) {
+    const PaperPoint& p = kPaperPoints[i];
+    const auto& r = t5runs[i];
+    const double zv = 100 * reduction(r[0], r[1]), zvd = 100 * reduction(r[0], r[2]),
+                 ei = 100 * reduction(r[0], r[3]);
+    sum_ours += zv + zvd + ei;
+    sum_paper += p.zv_pct + p.zvd_pct + p.ei_pct;
+    const std::string pose = fmt("%g", p.q_deg[1]) + "/" + fmt("%g", p.q_deg[2]) + "/" +
+                             fmt("%g", p.q_deg[3]) + "/" + fmt("%g", p.q_deg[4]);
+    std::snprintf(line, sizeof line,
+                  "          %-14s %3.0f  %6.1f  %6.1f  %6.1f |    %6.2f  %6.2f  %6.2f\n",
+                  pose.c_str(), p.payload_kg, zv, zvd, ei, p.zv_pct, p.zvd_pct, p.ei_pct);
+    say(line);
+    t5.push_back({{"pose_deg", p.q_deg},
+                  {"payload_kg", p.payload_kg},
+                  {"zv", zv / 100},
+                  {"zvd", zvd / 100},
+                  {"ei", ei / 100},
+                  {"paper_zv", p.zv_pct / 100},
+                  {"paper_zvd", p.zvd_pct / 100},
+                  {"paper_ei", p.ei_pct / 100}});
+    t5h += table_row({pose, fmt("%g", p.payload_kg), fmt("%.1f %%", zv), fmt("%.1f %%", zvd),
+                      fmt("%.1f %%", ei), fmt("%.2f %%", p.zv_pct), fmt("%.2f %%", p.zvd_pct),
+                      fmt("%.2f %%", p.ei_pct)});
+  }
+  std::snprintf(line, sizeof line, "          mean over the table: ours %.1f %%, paper %.1f %%\n",
+                sum_ours / 30, sum_paper / 30);
+  say(line);
+  results["table5"] = t5;
+
+  html +=
+      "<h2>(b) CR16 — pose model (Table 3)</h2>\n<p>Quadratic model (log targets) fitted "
+      "to the twin's first mode at " +
+      std::to_string(ds.samples.size()) +
+      " grid poses; predictions at the paper's points against the twin's modal truth.</p>"
+      "\n<table>" +
+      t3h + "</table>\n<h2>CR16 — one pose (Table 4)</h2>\n<table>" + t4h + "</table>\n" +
+      render_svg(traces_plot("CR16 at 0/30/0/0/0/0°, 8 kg: residual acceleration", t4)) +
+      render_svg(sensitivity_plot("CR16 shapers (Table 4 pose): sensitivity", t5shapers[t4i],
+                                  preds[t4i].mode())) +
+      "<h2>CR16 — the paper's ten poses (Table 5)</h2>\n<table>" + t5h + "</table>\n" + "<p>" +
+      html_escape(fmt("Mean reduction: ours %.1f %%", sum_ours / 30)) +
+      html_escape(fmt(", paper %.1f %%.", sum_paper / 30)) + "</p>\n";
+
+  // ---- (c) random poses ------------------------------------------------------------------
+  const std::size_t n = args.quick ? 4 : 24;
+  std::snprintf(line, sizeof line,
+                "\n== (c) random-pose evaluation: %zu moves, payload 0-16 kg ==\n", n);
+  say(line);
+  EvaluationOptions eo;
+  eo.poses = n;
+  eo.seed = 2026;
+  eo.threads = threads;
+  eo.move.record_s = args.quick ? 1.5 : 4.0;
+  eo.move.keep_trace = false;
+  eo.progress = terminal_progress("evaluate");
+  const EvaluationResult ev = evaluate("cr16", model, eo);
+  say(evaluation_text(ev));
+  results["evaluation"] = evaluation_json(ev);
+
+  Plot scatter;
+  scatter.title = "Predicted vs twin modal truth: first-mode frequency";
+  scatter.x_label = "twin modal truth [Hz]";
+  scatter.y_label = "pose model prediction [Hz]";
+  scatter.diagonal = true;
+  PlotSeries sp{"paper's points (Table 3)", {}, {}, "", true, 1.5};
+  for (std::size_t i = 0; i < preds.size(); ++i) {
+    sp.x.push_back(truths[i].frequency_hz);
+    sp.y.push_back(preds[i].frequency_hz);
+  }
+  PlotSeries se{"random evaluation targets", {}, {}, "", true, 1.5};
+  for (const EvaluationCase& c : ev.cases) {
+    se.x.push_back(c.truth.frequency_hz);
+    se.y.push_back(c.prediction.frequency_hz);
+  }
+  scatter.series = {sp, se};
+  scatter.width_px = 520;
+  scatter.height_px = 420;
+  std::string summary = table_head({"shaper", "median reduction", "P10 reduction",
+                                    "median delay [s]", "median settle [s]", "unsettled"});
+  for (const ShaperSummary& s : ev.summary)
+    summary += table_row({s.shaper, fmt("%.1f %%", 100 * s.median_reduction),
+                          fmt("%.1f %%", 100 * s.p10_reduction), fmt("%.3f", s.median_delay_s),
+                          fmt("%.3f", s.median_settle_s), std::to_string(s.unsettled)});
+  html += "<h2>(c) Random poses and payloads</h2>\n<p>" + std::to_string(n) +
+          " random moves to held-out poses (payload 0–16 kg); median frequency error of the "
+          "model " +
+          fmt("%.2f %%", 100 * ev.median_frequency_error) + ".</p>\n<table>" + summary +
+          "</table>\n" + render_svg(scatter);
+
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  results["wall_time_s"] = wall;
+  results["quick"] = args.quick;
+  std::snprintf(line, sizeof line, "\nwall time %.1f s; report: %s/report.html\n", wall,
+                args.out.c_str());
+  say(line);
+  const std::string page =
+      "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>settle demo</title>\n"
+      "<style>body{font-family:sans-serif;max-width:1060px;margin:1em auto;color:#222}"
+      "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:2px "
+      "8px;text-align:right}th{background:#eee}svg{display:block;margin:.5em 0}"
+      "</style></head><body>\n<h1>settle demo: the paper's experiments on the digital twin</h1>"
+      "\n<p>Residual = |a − a_rest| of the TCP accelerometer (1 ms block average) after the "
+      "commanded motion ends; times from the end of the unshaped command. Paper numbers from "
+      "its Tables 1, 3, 4, 5. Pose model fitted to the twin's modal truth on the grid "
+      "(calibration on the twin not yet wired in).</p>\n" +
+      html + "<p>" + html_escape(fmt("Wall time %.1f s.", wall)) + "</p>\n</body></html>\n";
+  write_file_atomic(std::filesystem::path(args.out) / "report.html", page);
+  write_file_atomic(std::filesystem::path(args.out) / "results.json", results.dump(2) + "\n");
+}
+
+}  // namespace
+
+void register_demo(CLI::App& app) {
+  auto args = std::make_shared<DemoArgs>();
+  auto* cmd =
+      app.add_subcommand("demo",
+                         "The paper's experiments on the twin with ours beside them: tables, "
+                         "DIR/report.html and DIR/results.json");
+  cmd->add_option("--out", args->out, "Output folder")->capture_default_str();
+  cmd->add_flag("--quick", args->quick, "Smaller grid, fewer and shorter runs (~30 s)");
+  cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
+      ->capture_default_str();
+  cmd->callback([args] { run_demo(*args); });
+}
+
+}  // namespace settle::cli

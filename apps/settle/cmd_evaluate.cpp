@@ -1,0 +1,165 @@
+// settle evaluate: random rest-to-rest moves on the twin, unshaped and with ZV, ZVD, EI and a
+// robust SI designed from a pose model, measured from the TCP accelerometer.
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <numbers>
+
+#include "cli.hpp"
+#include "evaluation_output.hpp"
+#include "settle/error.hpp"
+#include "settle/io.hpp"
+
+namespace settle::cli {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct EvaluateArgs {
+  std::string robot = "cr16";
+  std::string model;
+  std::size_t poses = 30;
+  std::uint64_t seed = 1;
+  double command_rate_hz = 500.0;
+  double record_s = 5.0;
+  std::size_t threads = 0;
+  Format format = Format::text;
+};
+
+nlohmann::ordered_json metrics_json(const MoveMetrics& m, const MoveMetrics& unshaped) {
+  return {{"peak_residual_mps2", m.peak_residual_mps2},
+          {"reduction", reduction(unshaped, m)},
+          {"delay_s", m.delay_s},
+          {"settle_s", m.settle_time_s},
+          {"settled", m.settled},
+          {"total_s", m.total_time_s}};
+}
+
+nlohmann::ordered_json deg_array(const std::vector<double>& rad) {
+  nlohmann::ordered_json a = nlohmann::ordered_json::array();
+  for (double q : rad) a.push_back(q / kDeg);
+  return a;
+}
+
+}  // namespace
+
+std::function<void(std::size_t, std::size_t)> terminal_progress(std::string label) {
+  if (!isatty(STDERR_FILENO)) return {};
+  return [label](std::size_t done, std::size_t total) {
+    std::fprintf(stderr, "\r  %s: %zu/%zu%s", label.c_str(), done, total,
+                 done == total ? "\n" : "");
+    std::fflush(stderr);
+  };
+}
+
+std::string evaluation_text(const EvaluationResult& r) {
+  const auto& names = evaluation_shaper_names();
+  std::string out =
+      "  #   q1     q2     q3     q4     q5     q6  [deg]   m[kg]  f_pred  f_true [Hz]  "
+      "peak0[m/s2]   ZV%    ZVD%    EI%    SI%\n";
+  char line[256];
+  for (std::size_t i = 0; i < r.cases.size(); ++i) {
+    const EvaluationCase& c = r.cases[i];
+    std::snprintf(line, sizeof line, "%3zu", i + 1);
+    out += line;
+    for (double q : c.move.to_rad) {
+      std::snprintf(line, sizeof line, " %6.1f", q / kDeg);
+      out += line;
+    }
+    std::snprintf(line, sizeof line, "  %6.2f  %6.3f  %6.3f       %8.3f  ", c.move.payload_kg,
+                  c.prediction.frequency_hz, c.truth.frequency_hz,
+                  c.runs.front().peak_residual_mps2);
+    out += line;
+    for (std::size_t s = 1; s < names.size(); ++s) {
+      std::snprintf(line, sizeof line, " %6.1f", 100 * reduction(c.runs.front(), c.runs[s]));
+      out += line;
+    }
+    out += "\n";
+  }
+  std::snprintf(line, sizeof line,
+                "\nmedian frequency error of the model at the targets: %.2f %%\n\n",
+                100 * r.median_frequency_error);
+  out += line;
+  out +=
+      "shaper  median reduction  P10 reduction  median delay [s]  median settle [s]  unsettled\n";
+  for (const ShaperSummary& s : r.summary) {
+    std::snprintf(line, sizeof line, "%-6s  %14.1f %%  %11.1f %%  %16.3f  %17.3f  %9zu\n",
+                  s.shaper.c_str(), 100 * s.median_reduction, 100 * s.p10_reduction,
+                  s.median_delay_s, s.median_settle_s, s.unsettled);
+    out += line;
+  }
+  return out;
+}
+
+nlohmann::ordered_json evaluation_json(const EvaluationResult& r) {
+  nlohmann::ordered_json j;
+  j["median_frequency_error"] = r.median_frequency_error;
+  j["shapers"] = nlohmann::ordered_json::object();
+  for (const ShaperSummary& s : r.summary) {
+    j["shapers"][s.shaper] = {{"median_reduction", s.median_reduction},
+                              {"p10_reduction", s.p10_reduction},
+                              {"median_delay_s", s.median_delay_s},
+                              {"median_settle_s", s.median_settle_s},
+                              {"unsettled", s.unsettled}};
+  }
+  j["cases"] = nlohmann::ordered_json::array();
+  for (const EvaluationCase& c : r.cases) {
+    nlohmann::ordered_json cj;
+    cj["from_deg"] = deg_array(c.move.from_rad);
+    cj["to_deg"] = deg_array(c.move.to_rad);
+    cj["payload_kg"] = c.move.payload_kg;
+    cj["predicted"] = {{"frequency_hz", c.prediction.frequency_hz},
+                       {"damping_ratio", c.prediction.damping_ratio},
+                       {"frequency_std_hz", c.prediction.frequency_std_hz},
+                       {"damping_std", c.prediction.damping_std},
+                       {"extrapolated", c.prediction.extrapolated}};
+    cj["truth"] = {{"frequency_hz", c.truth.frequency_hz},
+                   {"damping_ratio", c.truth.damping_ratio}};
+    cj["runs"] = nlohmann::ordered_json::object();
+    for (const MoveMetrics& m : c.runs) cj["runs"][m.shaper] = metrics_json(m, c.runs.front());
+    j["cases"].push_back(cj);
+  }
+  return j;
+}
+
+void register_evaluate(CLI::App& app) {
+  auto args = std::make_shared<EvaluateArgs>();
+  auto* cmd = app.add_subcommand(
+      "evaluate",
+      "Random moves on the twin, unshaped and with ZV, ZVD, EI and robust SI designed from a "
+      "pose model: reduction of the peak residual acceleration, delay, settle time");
+  cmd->add_option("--robot", args->robot, "Robot description (six-axis): name or JSON path")
+      ->capture_default_str();
+  cmd->add_option("--model", args->model, "Pose model file (settle fit -o MODEL.json)")->required();
+  cmd->add_option("--poses", args->poses, "Number of random moves, in [1, 100000]")
+      ->capture_default_str();
+  cmd->add_option("--seed", args->seed, "Seed of poses, payloads and noise")->capture_default_str();
+  cmd->add_option("--command-rate-hz", args->command_rate_hz,
+                  "Controller setpoint rate [Hz]; the shapers are designed on its grid")
+      ->capture_default_str();
+  cmd->add_option("--record-s", args->record_s,
+                  "Seconds recorded after the unshaped command ends, in (0, 60]")
+      ->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
+      ->capture_default_str();
+  add_format_option(*cmd, args->format);
+  cmd->callback([args] {
+    const PoseModelFile file = read_pose_model(args->model);
+    EvaluationOptions o;
+    o.poses = args->poses;
+    o.seed = args->seed;
+    o.threads = args->threads;
+    o.move.command_rate_hz = args->command_rate_hz;
+    o.move.record_s = args->record_s;
+    o.move.keep_trace = false;
+    o.progress = terminal_progress("evaluate");
+    const EvaluationResult r = evaluate(args->robot, *file.model, o);
+    write_output(
+        "", args->format == Format::json ? evaluation_json(r).dump(2) + "\n" : evaluation_text(r));
+  });
+}
+
+}  // namespace settle::cli

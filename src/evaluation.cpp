@@ -1,0 +1,378 @@
+#include "settle/evaluation.hpp"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <numbers>
+#include <random>
+#include <span>
+#include <sstream>
+#include <thread>
+
+#include "settle/error.hpp"
+#include "settle/twin.hpp"
+
+namespace settle {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+void require(bool ok, const std::string& message) {
+  if (!ok) throw InvalidArgument(message);
+}
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(17);
+  s << v;
+  return s.str();
+}
+
+// The planning limits: the options' own, or the robot's speeds with cr16_limits()'s rule
+// (full speed in 0.25 s, full acceleration in 0.05 s) and its position limits.
+JointLimits limits_for(const Robot& robot, const MoveOptions& options) {
+  if (!options.limits.velocity_rad_s.empty()) return options.limits;
+  JointLimits l;
+  for (const JointLimit& j : robot.limits()) {
+    l.velocity_rad_s.push_back(j.max_speed_rad_s);
+    l.acceleration_rad_s2.push_back(j.max_speed_rad_s / 0.25);
+    l.jerk_rad_s3.push_back(j.max_speed_rad_s / 0.25 / 0.05);
+    l.position_min_rad.push_back(j.lower_rad);
+    l.position_max_rad.push_back(j.upper_rad);
+  }
+  return l;
+}
+
+JointCommand to_command(const JointTrajectory& t) {
+  return JointCommand{t.time_s, t.positions_rad};
+}
+
+TwinConfig twin_config(const MoveOptions& options, std::uint64_t seed) {
+  TwinConfig c;
+  c.command_rate_hz = options.command_rate_hz;
+  c.accelerometer.sample_rate_hz = options.accel_rate_hz;
+  c.seed = seed;
+  return c;
+}
+
+// The accelerometer's reading at rest at the target pose's static equilibrium, averaged over
+// 0.1 s: the gravity (and any mounting offset) the residual is measured against.
+std::array<double, 3> rest_reading(const Robot& robot, const MoveOptions& options,
+                                   std::span<const double> pose_rad) {
+  Twin twin(robot, twin_config(options, options.seed ^ 0x9e3779b97f4a7c15ULL), pose_rad);
+  std::array<double, 3> sum{0, 0, 0};
+  std::size_t n = 0;
+  const auto steps = static_cast<std::size_t>(std::ceil(0.1 * options.command_rate_hz));
+  for (std::size_t k = 0; k < steps; ++k) {
+    twin.step(pose_rad);
+    const auto acc = twin.sample_acc_mps2();
+    for (std::size_t i = 0; i + 2 < acc.size(); i += 3) {
+      for (std::size_t a = 0; a < 3; ++a) sum[a] += acc[i + a];
+      ++n;
+    }
+  }
+  for (double& s : sum) s /= static_cast<double>(std::max<std::size_t>(n, 1));
+  return sum;
+}
+
+}  // namespace
+
+std::string MoveSpec::to_string() const {
+  auto vec = [](const std::vector<double>& v) {
+    std::string s = "{";
+    for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
+    return s + "}";
+  };
+  return "MoveSpec{" + vec(from_rad) + ", " + vec(to_rad) + ", " + num(payload_kg) + "}";
+}
+
+void MoveOptions::validate() const {
+  require(std::isfinite(command_rate_hz) && command_rate_hz > 0 && command_rate_hz <= 10000,
+          "command rate " + num(command_rate_hz) + " Hz must be in (0, 10000]");
+  require(std::isfinite(accel_rate_hz) && accel_rate_hz >= 200 && accel_rate_hz <= 1e6,
+          "accelerometer rate " + num(accel_rate_hz) + " Hz must be in [200, 1e6]");
+  require(std::isfinite(block_s) && block_s >= 0 && block_s <= 0.1,
+          "block average " + num(block_s) + " s must be in [0, 0.1]");
+  require(std::isfinite(record_s) && record_s > 0 && record_s <= 60,
+          "record time " + num(record_s) + " s must be in (0, 60]");
+  require(std::isfinite(settle_fraction) && settle_fraction > 0 && settle_fraction < 1,
+          "settle fraction " + num(settle_fraction) + " must be in (0, 1)");
+}
+
+MoveMetrics run_move(const Robot& robot, const MoveSpec& move, const std::optional<Shaper>& shaper,
+                     const MoveOptions& options, double threshold_mps2) {
+  options.validate();
+  robot.check_pose(move.from_rad, "move start pose");
+  robot.check_pose(move.to_rad, "move target pose");
+  require(std::abs(move.payload_kg - robot.payload().mass_kg) <= 1e-9,
+          "move payload " + num(move.payload_kg) + " kg differs from the robot's payload " +
+              num(robot.payload().mass_kg) + " kg");
+  require(std::isfinite(threshold_mps2) && threshold_mps2 >= 0,
+          "settle threshold " + num(threshold_mps2) + " m/s^2 must be finite and >= 0");
+  if (shaper) shaper->validate();
+
+  const JointLimits limits = limits_for(robot, options);
+  const JointTrajectory plan = plan_move(move.from_rad, move.to_rad, limits, options.profile);
+  const JointTrajectory unshaped = resample(plan, options.command_rate_hz);
+  const double period_s = 1.0 / options.command_rate_hz;
+  // ServoJ reaches the last setpoint one period after it is sent.
+  const double t_u = unshaped.end_time_s() + period_s;
+  const double delay_s = shaper ? shaper->duration_s() : 0.0;
+  const double t_s = t_u + delay_s;
+  require(delay_s < options.record_s, "record time " + num(options.record_s) +
+                                          " s must exceed the shaper's delay " + num(delay_s) +
+                                          " s");
+
+  const JointTrajectory command =
+      shaper ? shape(plan, *shaper, ShapeOptions{options.command_rate_hz, false}).trajectory
+             : unshaped;
+  const double record_end_s = t_u + options.record_s;
+  const double settle_s = std::max(record_end_s - command.end_time_s(), period_s);
+  const SimulationLog log = simulate(robot, twin_config(options, options.seed), to_command(command),
+                                     settle_s, "evaluation move");
+  const std::array<double, 3> rest = rest_reading(robot, options, move.to_rad);
+
+  // Block-average, then the magnitude of the deviation from the rest reading.
+  const auto block = std::max<std::size_t>(
+      1, static_cast<std::size_t>(std::llround(options.block_s * options.accel_rate_hz)));
+  std::vector<double> t, r;
+  t.reserve(log.rows() / block + 1);
+  r.reserve(log.rows() / block + 1);
+  for (std::size_t i = 0; i + block <= log.rows(); i += block) {
+    double tm = 0, a[3] = {0, 0, 0};
+    for (std::size_t k = i; k < i + block; ++k) {
+      tm += log.time_s[k];
+      for (std::size_t ax = 0; ax < 3; ++ax) a[ax] += log.acc_mps2[ax][k];
+    }
+    const double n = static_cast<double>(block);
+    double m2 = 0;
+    for (std::size_t ax = 0; ax < 3; ++ax) m2 += (a[ax] / n - rest[ax]) * (a[ax] / n - rest[ax]);
+    t.push_back(tm / n);
+    r.push_back(std::sqrt(m2));
+  }
+
+  MoveMetrics m;
+  m.shaper = shaper ? shaper->name : "none";
+  m.delay_s = delay_s;
+  m.move_time_s = t_u - plan.start_time_s();
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (t[i] >= t_s && t[i] <= record_end_s)
+      m.peak_residual_mps2 = std::max(m.peak_residual_mps2, r[i]);
+  }
+  m.threshold_mps2 =
+      threshold_mps2 > 0 ? threshold_mps2 : options.settle_fraction * m.peak_residual_mps2;
+  // Settled at the first block after the last one above the threshold (from t_u on).
+  std::size_t last_above = t.size();
+  std::size_t last_in_record = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (t[i] < t_u || t[i] > record_end_s) continue;
+    last_in_record = i;
+    if (r[i] > m.threshold_mps2) last_above = i;
+  }
+  if (last_above == t.size()) {
+    m.settle_time_s = 0.0;
+  } else if (last_above >= last_in_record) {
+    m.settle_time_s = options.record_s;
+    m.settled = false;
+  } else {
+    m.settle_time_s = std::max(0.0, t[last_above + 1] - t_u);
+  }
+  m.total_time_s = m.move_time_s + m.settle_time_s;
+  if (options.keep_trace) {
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      if (t[i] > record_end_s) break;
+      m.trace_time_s.push_back(t[i] - t_u);
+      m.trace_mps2.push_back(r[i]);
+    }
+  }
+  return m;
+}
+
+std::vector<MoveMetrics> compare_shapers(const Robot& robot, const MoveSpec& move,
+                                         const std::vector<Shaper>& shapers,
+                                         const MoveOptions& options) {
+  std::vector<MoveMetrics> out;
+  out.push_back(run_move(robot, move, std::nullopt, options));
+  const double threshold = out.front().threshold_mps2;
+  for (const Shaper& s : shapers) out.push_back(run_move(robot, move, s, options, threshold));
+  return out;
+}
+
+double reduction(const MoveMetrics& unshaped, const MoveMetrics& shaped) {
+  if (!(unshaped.peak_residual_mps2 > 0)) return 0.0;
+  return 1.0 - shaped.peak_residual_mps2 / unshaped.peak_residual_mps2;
+}
+
+const std::vector<std::string>& evaluation_shaper_names() {
+  static const std::vector<std::string> names{"none", "zv", "zvd", "ei", "si"};
+  return names;
+}
+
+std::vector<Shaper> evaluation_shapers(const ModePrediction& prediction, double command_rate_hz) {
+  const Mode mode = prediction.mode();
+  mode.validate("predicted mode");
+  std::vector<Shaper> out;
+  for (ShaperKind kind : {ShaperKind::zv, ShaperKind::zvd, ShaperKind::ei}) {
+    DesignRequest r;
+    r.kind = kind;
+    r.modes = {mode};
+    r.sample_rate_hz = command_rate_hz;
+    out.push_back(design(r));
+  }
+  // Robust SI over the model's ±2σ band; never narrower than ±0.5 % in f and ±0.001 in ζ.
+  const double hf = std::max(2.0 * prediction.frequency_std_hz, 0.005 * mode.frequency_hz);
+  const double hz = std::max(2.0 * prediction.damping_std, 0.001);
+  DesignRequest r;
+  r.kind = ShaperKind::si;
+  r.modes = {mode};
+  r.sample_rate_hz = command_rate_hz;
+  r.band_hz =
+      Range{std::max(mode.frequency_hz - hf, 0.05 * mode.frequency_hz), mode.frequency_hz + hf};
+  r.damping_range =
+      Range{std::max(0.0, mode.damping_ratio - hz), std::min(0.5, mode.damping_ratio + hz)};
+  out.push_back(design(r));
+  return out;
+}
+
+void EvaluationOptions::validate() const {
+  require(poses >= 1 && poses <= 100000,
+          "number of poses " + std::to_string(poses) + " must be in [1, 100000]");
+  require(std::isfinite(payload_min_kg) && std::isfinite(payload_max_kg) && payload_min_kg >= 0 &&
+              payload_min_kg <= payload_max_kg,
+          "payload range [" + num(payload_min_kg) + ", " + num(payload_max_kg) +
+              "] kg must satisfy 0 <= min <= max");
+  require(std::isfinite(min_flange_height_m),
+          "minimum flange height " + num(min_flange_height_m) + " m must be finite");
+  require(std::isfinite(max_flange_reach_m) && max_flange_reach_m > 0,
+          "maximum flange reach " + num(max_flange_reach_m) + " m must be > 0");
+  require(threads <= 1024, "threads " + std::to_string(threads) + " must be in [0, 1024]");
+  move.validate();
+}
+
+double percentile(std::vector<double> values, double fraction) {
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(values.begin(), values.end());
+  const double pos = std::clamp(fraction, 0.0, 1.0) * static_cast<double>(values.size() - 1);
+  const auto lo = static_cast<std::size_t>(std::floor(pos));
+  const std::size_t hi = std::min(lo + 1, values.size() - 1);
+  return values[lo] + (pos - static_cast<double>(lo)) * (values[hi] - values[lo]);
+}
+
+EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
+                          const EvaluationOptions& options) {
+  options.validate();
+  const RobotDescription description = read_robot_description(robot_name);
+  require(description.motors.size() == kPoseJointCount,
+          "robot '" + std::string(robot_name) + "' has " +
+              std::to_string(description.motors.size()) +
+              " motors; the evaluation needs a six-axis arm");
+  const Robot rigid(description, default_payload(description, 0.0));
+  const TrainingRange& range = model.training_range();
+  const double max_kg = std::min(options.payload_max_kg, description.payload.max_kg);
+  require(options.payload_min_kg <= max_kg, "payload range starts at " +
+                                                num(options.payload_min_kg) +
+                                                " kg, above the robot's limit " + num(max_kg));
+
+  // Draw every case up front, in order, so the result does not depend on the thread count.
+  std::mt19937_64 rng(options.seed);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  auto draw_pose = [&] {
+    for (int attempt = 0; attempt < 1000; ++attempt) {
+      std::vector<double> q(kPoseJointCount);
+      for (std::size_t j = 0; j < kPoseJointCount; ++j) {
+        const JointLimit& l = rigid.limits()[j];
+        double lo = description.home_rad[j] - 90 * kDeg, hi = description.home_rad[j] + 90 * kDeg;
+        if (range.inputs[j].varied) {
+          lo = range.inputs[j].min;
+          hi = range.inputs[j].max;
+        }
+        lo = std::max(lo, l.lower_rad);
+        hi = std::min(hi, l.upper_rad);
+        q[j] = lo + unit(rng) * (hi - lo);
+      }
+      const Pose p = rigid.flange_pose(q);
+      if (p.position_m[2] >= options.min_flange_height_m &&
+          std::hypot(p.position_m[0], p.position_m[1]) <= options.max_flange_reach_m)
+        return q;
+    }
+    throw InvalidArgument(
+        "no pose inside the safety box (flange height >= " + num(options.min_flange_height_m) +
+        " m, reach <= " + num(options.max_flange_reach_m) + " m) found in 1000 draws");
+  };
+  EvaluationResult result;
+  result.cases.resize(options.poses);
+  for (EvaluationCase& c : result.cases) {
+    c.move.from_rad = draw_pose();
+    c.move.to_rad = draw_pose();
+    c.move.payload_kg = options.payload_min_kg + unit(rng) * (max_kg - options.payload_min_kg);
+  }
+
+  std::atomic<std::size_t> next{0}, done{0};
+  std::mutex mutex;
+  std::exception_ptr failure;
+  auto worker = [&] {
+    for (;;) {
+      const std::size_t i = next.fetch_add(1);
+      if (i >= result.cases.size()) return;
+      try {
+        EvaluationCase& c = result.cases[i];
+        const Robot robot(description, default_payload(description, c.move.payload_kg));
+        JointPose target{};
+        std::copy(c.move.to_rad.begin(), c.move.to_rad.end(), target.begin());
+        c.prediction = model.predict(target, c.move.payload_kg);
+        c.truth = robot.modes(c.move.to_rad).modes.front().to_mode();
+        MoveOptions mo = options.move;
+        mo.seed = options.seed + 7919 * (i + 1);
+        c.runs = compare_shapers(robot, c.move,
+                                 evaluation_shapers(c.prediction, mo.command_rate_hz), mo);
+      } catch (...) {
+        const std::lock_guard lock(mutex);
+        if (!failure) failure = std::current_exception();
+        next = result.cases.size();
+        return;
+      }
+      const std::size_t d = ++done;
+      if (options.progress) {
+        const std::lock_guard lock(mutex);
+        options.progress(d, result.cases.size());
+      }
+    }
+  };
+  std::size_t threads = options.threads ? options.threads : std::thread::hardware_concurrency();
+  threads = std::clamp<std::size_t>(threads, 1, result.cases.size());
+  std::vector<std::thread> pool;
+  for (std::size_t k = 0; k < threads; ++k) pool.emplace_back(worker);
+  for (std::thread& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+
+  std::vector<double> ferr;
+  for (const EvaluationCase& c : result.cases)
+    ferr.push_back(std::abs(c.prediction.frequency_hz - c.truth.frequency_hz) /
+                   c.truth.frequency_hz);
+  result.median_frequency_error = percentile(ferr, 0.5);
+  const auto& names = evaluation_shaper_names();
+  for (std::size_t s = 0; s < names.size(); ++s) {
+    ShaperSummary sum;
+    sum.shaper = names[s];
+    std::vector<double> red, delay, settle;
+    for (const EvaluationCase& c : result.cases) {
+      const MoveMetrics& m = c.runs[s];
+      red.push_back(reduction(c.runs.front(), m));
+      delay.push_back(m.delay_s);
+      settle.push_back(m.settle_time_s);
+      if (!m.settled) ++sum.unsettled;
+    }
+    sum.median_reduction = percentile(red, 0.5);
+    sum.p10_reduction = percentile(red, 0.1);
+    sum.median_delay_s = percentile(delay, 0.5);
+    sum.median_settle_s = percentile(settle, 0.5);
+    result.summary.push_back(sum);
+  }
+  return result;
+}
+
+}  // namespace settle

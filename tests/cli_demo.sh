@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Contract of `settle demo` and `settle evaluate`: the quick demo writes a report with plots
+# and a results file; evaluate reads the demo's model and prints the JSON summary; bad input
+# gives the documented exit codes.
+set -euo pipefail
+settle="$1"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+"$settle" demo --quick --out "$tmp/demo" > "$tmp/demo.txt" || fail "demo --quick exited $?"
+[ -s "$tmp/demo/report.html" ] || fail "no report.html"
+grep -q '<svg' "$tmp/demo/report.html" || fail "report.html has no svg"
+grep -q 'Table 5' "$tmp/demo.txt" || fail "demo output lacks Table 5"
+/usr/bin/python3 - "$tmp/demo/results.json" <<'PY' || fail "results.json malformed"
+import json, sys
+r = json.load(open(sys.argv[1]))
+assert len(r["rig"]["table1"]) == 4
+assert len(r["table5"]) == 10
+assert set(r["evaluation"]["shapers"]) == {"none", "zv", "zvd", "ei", "si"}
+PY
+
+"$settle" evaluate --robot cr16 --model "$tmp/demo/model.json" --poses 2 --seed 3 \
+  --record-s 1 --format json > "$tmp/eval.json" || fail "evaluate exited $?"
+/usr/bin/python3 - "$tmp/eval.json" <<'PY' || fail "evaluate JSON malformed"
+import json, sys
+r = json.load(open(sys.argv[1]))
+for k in ("none", "zv", "zvd", "ei", "si"):
+    s = r["shapers"][k]
+    for f in ("median_reduction", "p10_reduction", "median_delay_s", "median_settle_s"):
+        assert f in s, (k, f)
+assert len(r["cases"]) == 2
+assert r["shapers"]["zvd"]["median_delay_s"] > r["shapers"]["zv"]["median_delay_s"] > 0
+PY
+
+set +e
+"$settle" evaluate --model "$tmp/demo/model.json" --poses 0 > /dev/null 2>&1
+[ $? -eq 2 ] || fail "--poses 0 must exit 2"
+"$settle" evaluate --model "$tmp/missing.json" --poses 1 > /dev/null 2>&1
+[ $? -eq 3 ] || fail "a missing model file must exit 3"
+echo '{"kind": "nonsense", "version": 1}' > "$tmp/bad.json"
+"$settle" evaluate --model "$tmp/bad.json" --poses 1 > /dev/null 2>&1
+[ $? -eq 3 ] || fail "a model of the wrong kind must exit 3"
+"$settle" evaluate --robot rig --model "$tmp/demo/model.json" --poses 1 > /dev/null 2>&1
+[ $? -eq 2 ] || fail "a robot that is not six-axis must exit 2"
+echo "cli_demo: ok"

@@ -1,0 +1,146 @@
+// Evaluation of shapers on the twin: run_move / compare_shapers metrics and their contract.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "settle/error.hpp"
+#include "settle/evaluation.hpp"
+#include "settle/twin.hpp"
+#include "test_support.hpp"
+
+namespace settle {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+std::vector<double> deg(std::initializer_list<double> d) {
+  std::vector<double> out;
+  for (double v : d) out.push_back(v * kDeg);
+  return out;
+}
+
+MoveOptions short_options() {
+  MoveOptions o;
+  o.record_s = 1.2;
+  o.seed = test::seed();
+  return o;
+}
+
+// A 30° J2/J3 move of the CR16 with 8 kg.
+MoveSpec cr16_move() {
+  return {deg({0, -45, 70, 0, 120, 0}), deg({0, -15, 100, 0, 120, 0}), 8.0};
+}
+
+}  // namespace
+
+TEST(Evaluation, ZvdFromTheModalTruthRemovesNinetyPercent) {
+  // The ZVD shaper designed at the command rate from the twin's own first mode at the target
+  // pose must cancel the residual vibration of that mode: ≥ 90 % reduction of the peak (what
+  // is left is the higher modes the single-mode shaper does not target, and sensor noise).
+  const MoveSpec move = cr16_move();
+  const Robot robot = load_robot("cr16", move.payload_kg);
+  const MoveOptions o = short_options();
+  const Mode truth = robot.modes(move.to_rad).modes.front().to_mode();
+  const std::vector<MoveMetrics> runs =
+      compare_shapers(robot, move, {zvd(truth, o.command_rate_hz)}, o);
+  ASSERT_EQ(runs.size(), 2u);
+  EXPECT_GT(runs[0].peak_residual_mps2, 0.2) << "the unshaped move must vibrate visibly";
+  EXPECT_GE(reduction(runs[0], runs[1]), 0.90)
+      << "unshaped " << runs[0].peak_residual_mps2 << " shaped " << runs[1].peak_residual_mps2;
+  // The shaped run settles (below 10 % of the unshaped peak) well before the unshaped one.
+  EXPECT_TRUE(runs[1].settled);
+  EXPECT_LT(runs[1].settle_time_s, runs[0].settle_time_s);
+}
+
+TEST(Evaluation, MetricsAreConsistent) {
+  const MoveSpec move = cr16_move();
+  const Robot robot = load_robot("cr16", move.payload_kg);
+  const MoveOptions o = short_options();
+  const Mode truth = robot.modes(move.to_rad).modes.front().to_mode();
+  const Shaper s = ei(truth, 0.05, o.command_rate_hz);
+  const std::vector<MoveMetrics> runs = compare_shapers(robot, move, {s}, o);
+  const MoveMetrics& u = runs[0];
+  const MoveMetrics& m = runs[1];
+  EXPECT_EQ(u.shaper, "none");
+  EXPECT_EQ(m.shaper, s.name);
+  EXPECT_EQ(u.delay_s, 0.0);
+  EXPECT_DOUBLE_EQ(m.delay_s, s.duration_s());
+  // Same move, same unshaped end: equal move times; total = move + settle.
+  EXPECT_DOUBLE_EQ(u.move_time_s, m.move_time_s);
+  EXPECT_DOUBLE_EQ(m.total_time_s, m.move_time_s + m.settle_time_s);
+  // Shaped runs are judged against 10 % of the unshaped peak.
+  EXPECT_NEAR(u.threshold_mps2, 0.1 * u.peak_residual_mps2, 1e-12);
+  EXPECT_DOUBLE_EQ(m.threshold_mps2, u.threshold_mps2);
+  // The shaped command still decelerates during the delay, so it cannot have settled sooner.
+  EXPECT_GE(m.settle_time_s, 0.5 * m.delay_s);
+  // Peak = the trace's maximum after the shaped end; the trace is time-ordered.
+  double peak = 0;
+  for (std::size_t i = 0; i < m.trace_time_s.size(); ++i) {
+    if (i) {
+      EXPECT_GT(m.trace_time_s[i], m.trace_time_s[i - 1]);
+    }
+    if (m.trace_time_s[i] >= m.delay_s) peak = std::max(peak, m.trace_mps2[i]);
+  }
+  EXPECT_DOUBLE_EQ(peak, m.peak_residual_mps2);
+  EXPECT_NEAR(m.trace_time_s.back(), o.record_s, 2e-3);
+  EXPECT_LT(m.trace_time_s.front(), -0.9 * m.move_time_s);
+}
+
+TEST(Evaluation, PercentileInterpolates) {
+  EXPECT_DOUBLE_EQ(percentile({3, 1, 2}, 0.5), 2.0);
+  EXPECT_DOUBLE_EQ(percentile({0, 10}, 0.1), 1.0);
+  EXPECT_TRUE(std::isnan(percentile({}, 0.5)));
+}
+
+TEST(Evaluation, ShapersFollowThePrediction) {
+  ModePrediction p;
+  p.frequency_hz = 10;
+  p.damping_ratio = 0.01;
+  p.frequency_std_hz = 0.2;
+  p.damping_std = 0.002;
+  const std::vector<Shaper> s = evaluation_shapers(p, 500);
+  ASSERT_EQ(s.size(), 4u);
+  EXPECT_EQ(s[0].name, "zv");
+  EXPECT_EQ(s[3].name, "si");
+  // Every shaper lies on the command grid; SI holds V ≤ 5 % at the band edges f ± 2σ.
+  for (const Shaper& x : s) EXPECT_DOUBLE_EQ(x.sample_rate_hz, 500);
+  EXPECT_LE(residual_vibration(s[3], Mode{9.6, 0.006}), 0.05 + 1e-6);
+  EXPECT_LE(residual_vibration(s[3], Mode{10.4, 0.014}), 0.05 + 1e-6);
+  EXPECT_LT(residual_vibration(s[0], p.mode()), 1e-9);
+}
+
+TEST(Evaluation, BadInputIsRejected) {
+  const MoveSpec move = cr16_move();
+  const Robot robot = load_robot("cr16", move.payload_kg);
+  MoveOptions o = short_options();
+  o.command_rate_hz = 0;
+  EXPECT_THROW(run_move(robot, move, std::nullopt, o), InvalidArgument);
+  o = short_options();
+  o.record_s = -1;
+  EXPECT_THROW(run_move(robot, move, std::nullopt, o), InvalidArgument);
+  o = short_options();
+  MoveSpec bad = move;
+  bad.to_rad[2] = 170 * kDeg;  // J3 is limited to ±160°
+  EXPECT_THROW(run_move(robot, bad, std::nullopt, o), InvalidArgument);
+  bad = move;
+  bad.payload_kg = 4;
+  EXPECT_THROW(run_move(robot, bad, std::nullopt, o), InvalidArgument);
+  bad = move;
+  bad.to_rad.pop_back();
+  EXPECT_THROW(run_move(robot, bad, std::nullopt, o), InvalidArgument);
+  EXPECT_THROW(run_move(robot, move, std::nullopt, o, std::nan("")), InvalidArgument);
+  // A shaper longer than the record cannot be judged.
+  const Shaper slow = zvd(Mode{0.5, 0.0}, 500);
+  EXPECT_THROW(run_move(robot, move, slow, o), InvalidArgument);
+  EvaluationOptions e;
+  e.poses = 0;
+  EXPECT_THROW(e.validate(), InvalidArgument);
+  e = {};
+  e.payload_min_kg = 5;
+  e.payload_max_kg = 1;
+  EXPECT_THROW(e.validate(), InvalidArgument);
+}
+
+}  // namespace settle
