@@ -28,9 +28,11 @@ MoveOptions short_options() {
   return o;
 }
 
-// A 30° J2/J3 move of the CR16 with 8 kg.
+// A 30° J2/J3 move of the CR16 with 8 kg to the paper's Table 5 point 60/30/60/0, where the
+// second mode is not near twice the first (near 2f, e.g. at 0/30/0/0 with 10.4 and 19.7 Hz,
+// every ZV/ZVD/EI shaper of the first mode has V = 1 at the second, which then dominates).
 MoveSpec cr16_move() {
-  return {deg({0, -45, 70, 0, 120, 0}), deg({0, -15, 100, 0, 120, 0}), 8.0};
+  return {deg({0, 30, 0, 60, 0, 0}), deg({0, 60, 30, 60, 0, 0}), 8.0};
 }
 
 }  // namespace
