@@ -70,9 +70,9 @@ target_compile_definitions(settle_robot PRIVATE SETTLE_DATA_DIR="${PROJECT_SOURC
 settle_warnings(settle_robot)
 
 # settle::twin: the time-domain digital twin.
-add_library(settle_twin STATIC src/twin.cpp)
+add_library(settle_twin STATIC src/twin.cpp src/calibration.cpp)
 add_library(settle::twin ALIAS settle_twin)
-target_link_libraries(settle_twin PUBLIC settle_robot PRIVATE settle::mujoco)
+target_link_libraries(settle_twin PUBLIC settle_robot settle_io PRIVATE settle::mujoco)
 settle_warnings(settle_twin)
 
 add_subdirectory(apps/settle)

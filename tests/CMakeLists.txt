@@ -25,7 +25,7 @@ add_test(NAME cli_pose_model COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_pose_m
 
 # settle::robot and settle::twin (MuJoCo): their own binary, so the counting operator new of
 # test_twin.cpp sees only these tests.
-add_executable(settle_twin_tests test_robot.cpp test_twin.cpp)
+add_executable(settle_twin_tests test_robot.cpp test_twin.cpp test_calibration.cpp)
 target_link_libraries(settle_twin_tests PRIVATE settle::twin settle::mujoco GTest::gtest_main)
 settle_warnings(settle_twin_tests)
 gtest_discover_tests(settle_twin_tests DISCOVERY_TIMEOUT 60)
@@ -40,3 +40,4 @@ gtest_discover_tests(settle_streaming_tests DISCOVERY_TIMEOUT 60)
 
 # settle trajectory and settle shape, through the real executable.
 add_test(NAME cli_shape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_shape.sh $<TARGET_FILE:settle_cli>)
+add_test(NAME cli_calibrate COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_calibrate.sh $<TARGET_FILE:settle_cli>)

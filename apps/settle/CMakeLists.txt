@@ -10,6 +10,7 @@ add_executable(settle_cli
   cmd_shape.cpp
   cmd_trajectory.cpp
   trajectory_output.cpp
+  cmd_calibrate.cpp
 )
 set_target_properties(settle_cli PROPERTIES OUTPUT_NAME settle RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_link_libraries(settle_cli PRIVATE settle::core settle::io settle::twin nlohmann_json::nlohmann_json CLI11::CLI11)

@@ -51,6 +51,7 @@ void register_modes(CLI::App& app);
 void register_simulate(CLI::App& app);
 void register_shape(CLI::App& app);
 void register_trajectory(CLI::App& app);
+void register_calibrate(CLI::App& app);
 
 /// Writes text to a file atomically or, for "-" or empty, to stdout.
 void write_output(const std::string& path, const std::string& content);

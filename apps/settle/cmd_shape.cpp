@@ -1,11 +1,15 @@
 // settle shape: input-shape a joint trajectory CSV.
 
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "cli.hpp"
 #include "settle/error.hpp"
+#include "settle/identify.hpp"
+#include "settle/io.hpp"
 #include "settle/trajectory_io.hpp"
 #include "trajectory_output.hpp"
 
@@ -19,7 +23,61 @@ struct ShapeArgs {
   bool centre_delay = false;
   bool quiet = false;
   TrajectoryFormat format = TrajectoryFormat::csv;
+  std::string model;
+  std::optional<double> payload_kg;
 };
+
+// One shaper per move: the moves end where the input comes to rest (find_stops on the input
+// sampled at 1 kHz), and each move's shaper is designed for the mode the model predicts at its
+// end pose, the pose whose vibration the shaper has to cancel.
+std::vector<SegmentShaper> model_segments(const JointTrajectory& input, const PoseModel& model,
+                                          double payload_kg, ShaperOptions options,
+                                          std::string& log) {
+  if (input.joints() != kPoseJointCount) {
+    throw InvalidArgument("shape --model: the trajectory has " + std::to_string(input.joints()) +
+                          " joints; the pose model needs 6");
+  }
+  const JointTrajectory grid = resample(input, 1000.0);
+  StopOptions stop_options;
+  stop_options.min_rest_s = 0.0;
+  const std::vector<Stop> stops = find_stops(grid.time_s, grid.positions_rad, stop_options);
+  std::vector<std::size_t> ends;
+  for (const Stop& s : stops) ends.push_back(s.index);
+  if (ends.empty() || ends.back() + 1 < grid.samples()) {
+    // Still moving at the end, or resting only after the last sample: the final pose ends it.
+    bool moves_after = false;
+    const std::size_t from = ends.empty() ? 0 : ends.back();
+    for (std::size_t j = 0; j < grid.joints() && !moves_after; ++j) {
+      moves_after = grid.positions_rad[j].back() != grid.positions_rad[j][from];
+    }
+    if (ends.empty() || moves_after) ends.push_back(grid.samples() - 1);
+  }
+  std::vector<SegmentShaper> segments;
+  options.modes.clear();
+  char line[240];
+  for (std::size_t k = 0; k < ends.size(); ++k) {
+    JointPose pose{};
+    for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = grid.positions_rad[j][ends[k]];
+    const ModePrediction p = model.predict(pose, payload_kg);
+    options.frequency_hz = p.frequency_hz;
+    options.damping = format_number(p.damping_ratio);
+    if (options.shaper == "si") {
+      // Robust over the prediction's 2-sigma band.
+      options.band_hz =
+          format_number(std::max(0.05 * p.frequency_hz, p.frequency_hz - 2 * p.frequency_std_hz)) +
+          ":" + format_number(p.frequency_hz + 2 * p.frequency_std_hz);
+    }
+    const double start = k == 0 ? input.start_time_s() : grid.time_s[ends[k - 1]];
+    segments.push_back({start, design(to_design_request(options))});
+    std::snprintf(line, sizeof line,
+                  "settle shape: segment %zu from %.4f s: predicted %.4f Hz (std %.4f), zeta "
+                  "%.5f%s\n",
+                  k + 1, start, p.frequency_hz, p.frequency_std_hz, p.damping_ratio,
+                  p.extrapolated ? " (extrapolated)" : "");
+    log += line;
+  }
+  return segments;
+}
 
 // A uniform input is a command stream: a mode at or above its Nyquist frequency cannot be
 // represented by it, and shaping it there would be meaningless. (With --sample-rate-hz the
@@ -80,7 +138,33 @@ void register_shape(CLI::App& app) {
                 "Advance the shaped motion by the shaper's centroid (zero mean lag; offline use)");
   cmd->add_flag("-q,--quiet", a->quiet, "Do not print the peak report");
   add_trajectory_format_option(*cmd, a->format);
+  cmd->add_option(
+      "--model", a->model,
+      "Pose model JSON (settle fit): one shaper per move, designed for the mode "
+      "predicted at the move's end pose (needs --payload-kg; --shaper defaults to zvd)");
+  cmd->add_option("--payload-kg", a->payload_kg, "Payload [kg] for --model");
   cmd->callback([a] {
+    if (!a->model.empty()) {
+      if (!a->payload_kg) throw InvalidArgument("shape --model needs --payload-kg");
+      if (a->shaper.frequency_hz || !a->shaper.modes.empty()) {
+        throw InvalidArgument("shape --model designs the modes itself; drop --frequency-hz/--mode");
+      }
+      ShaperOptions options = a->shaper;
+      if (options.shaper.empty()) options.shaper = "zvd";
+      const PoseModelFile file = read_pose_model(a->model);
+      const JointTrajectory input = read_trajectory_csv(a->input);
+      std::string log;
+      const std::vector<SegmentShaper> segments =
+          model_segments(input, *file.model, *a->payload_kg, options, log);
+      ShapeOptions shape_options;
+      shape_options.sample_rate_hz = options.sample_rate_hz;
+      shape_options.centre_delay = a->centre_delay;
+      const ShapeResult result = shape(input, segments, shape_options);
+      write_output(a->output, format_trajectory(result.trajectory, a->format));
+      if (!a->quiet) std::cerr << log << report(result, segments.front().shaper);
+      return;
+    }
+    if (a->payload_kg) throw InvalidArgument("--payload-kg is only used with --model");
     if (a->shaper.shaper.empty()) {
       throw InvalidArgument(
           "shape needs --shaper NAME and the mode to shape (--frequency-hz F --damping Z, or "

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   register_simulate(app);
   register_shape(app);
   register_trajectory(app);
+  register_calibrate(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

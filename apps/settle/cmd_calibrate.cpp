@@ -1,0 +1,149 @@
+// settle calibrate: the calibration dataset of the pose model, from the twin or a recorded log.
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <numbers>
+
+#include "cli.hpp"
+#include "settle/calibration.hpp"
+#include "settle/error.hpp"
+#include "settle/io.hpp"
+
+namespace settle::cli {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct CalibrateArgs {
+  std::string robot = "cr16";
+  std::string log;
+  std::vector<double> payloads_kg;
+  std::string grid = "paper";
+  unsigned threads = 0;
+  std::uint64_t seed = 1;
+  double command_rate_hz = 1000.0;
+  double accel_rate_hz = 26667.0;
+  double settle_s = 1.5;
+  bool list_poses = false;
+  std::string poses;
+  std::string output;
+};
+
+std::string summary(const CalibrationReport& r, double seconds) {
+  char line[200];
+  std::snprintf(
+      line, sizeof line, "settle calibrate: %zu stops, %zu identified, %zu failed (%.1f s)\n",
+      r.dataset.samples.size(), r.dataset.identified_count(), r.dataset.failed_count(), seconds);
+  std::string out = line;
+  for (const auto& [reason, count] : r.failure_counts()) {
+    std::snprintf(line, sizeof line, "  failed: %zu x %s\n", count, reason.c_str());
+    out += line;
+  }
+  return out;
+}
+
+// A one-line bar, redrawn in place; only on a terminal so logs and pipes stay clean.
+void draw_progress(std::size_t done, std::size_t total) {
+  const int width = 40;
+  const int filled = total ? static_cast<int>(width * done / total) : width;
+  std::fprintf(stderr, "\r[%.*s%*s] %zu/%zu stops", filled,
+               "########################################", width - filled, "", done, total);
+  if (done == total) std::fputc('\n', stderr);
+  std::fflush(stderr);
+}
+
+}  // namespace
+
+void register_calibrate(CLI::App& app) {
+  auto a = std::make_shared<CalibrateArgs>();
+  auto* cmd = app.add_subcommand(
+      "calibrate",
+      "Build the pose model's calibration dataset: run a grid of rest poses on the twin as long\n"
+      "motions with a stop at each pose (or read a recorded log with --log), find every stop,\n"
+      "identify its free decay and write one row per stop (failed stops included, with\n"
+      "identified = 0). The summary (stops, identified, failed by reason) goes to stderr.");
+  cmd->add_option("--robot", a->robot, "Robot description (name or JSON path)")
+      ->capture_default_str();
+  cmd->add_option("--log", a->log,
+                  "Recorded log CSV instead of the twin: time_s, q1_cmd..q6_cmd (or q1..q6 or "
+                  "J1_cmd..J6_cmd) [rad], acc_x, acc_y, acc_z");
+  cmd->add_option("--payload-kg", a->payloads_kg, "Payloads [kg], comma-separated (one with --log)")
+      ->delimiter(',')
+      ->required();
+  cmd->add_option("--grid", a->grid, "Pose grid: paper (~2300 poses) or coarse (~150)")
+      ->capture_default_str();
+  cmd->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Seed of the accelerometer noise")->capture_default_str();
+  cmd->add_option("--command-rate-hz", a->command_rate_hz, "Controller setpoint rate [Hz]")
+      ->capture_default_str();
+  cmd->add_option("--accel-rate-hz", a->accel_rate_hz, "Accelerometer sample rate [Hz]")
+      ->capture_default_str();
+  cmd->add_option("--settle-s", a->settle_s, "Rest after each stop [s]")->capture_default_str();
+  cmd->add_flag("--list-poses", a->list_poses,
+                "Write the planned grid (q1_deg..q6_deg) instead of running it");
+  cmd->add_option("--poses", a->poses,
+                  "Run these poses (CSV q1_deg..q6_deg, as --list-poses writes) instead of the "
+                  "grid");
+  cmd->add_option("-o,--output", a->output, "Dataset CSV (default: stdout)");
+  cmd->callback([a] {
+    const auto t0 = std::chrono::steady_clock::now();
+    CalibrationReport report;
+    if (!a->log.empty()) {
+      if (a->payloads_kg.size() != 1) {
+        throw InvalidArgument("--log takes one --payload-kg, got " +
+                              std::to_string(a->payloads_kg.size()));
+      }
+      report = calibration_report_from_log(read_csv(a->log), a->payloads_kg.front());
+    } else {
+      const RobotDescription robot = read_robot_description(a->robot);
+      CalibrationOptions options;
+      options.grid = parse_calibration_grid(a->grid);
+      std::vector<std::vector<double>> poses;
+      if (a->poses.empty()) {
+        poses = plan_calibration_poses(robot, options.grid);
+      } else {
+        const CsvTable table = read_csv(a->poses);
+        for (std::size_t r = 0; r < table.rows(); ++r) poses.emplace_back();
+        for (std::size_t j = 0; j < robot.motors.size(); ++j) {
+          const auto& column = table.column("q" + std::to_string(j + 1) + "_deg");
+          for (std::size_t r = 0; r < table.rows(); ++r) poses[r].push_back(column[r] * kDeg);
+        }
+      }
+      if (a->list_poses) {
+        std::vector<std::string> columns;
+        std::vector<std::vector<double>> data(robot.motors.size());
+        for (std::size_t j = 0; j < robot.motors.size(); ++j) {
+          columns.push_back("q" + std::to_string(j + 1) + "_deg");
+          for (const auto& q : poses) data[j].push_back(q[j] / kDeg);
+        }
+        write_output(a->output, format_csv(columns, data));
+        return;
+      }
+      options.payloads_kg = a->payloads_kg;
+      for (double p : options.payloads_kg) {
+        if (!(p >= 0.0 && p <= robot.payload.max_kg)) {
+          throw InvalidArgument("--payload-kg " + format_number(p) + " is outside [0, " +
+                                format_number(robot.payload.max_kg) + "] kg of robot " +
+                                robot.name);
+        }
+      }
+      options.threads = a->threads;
+      options.seed = a->seed;
+      options.command_rate_hz = a->command_rate_hz;
+      options.accel_rate_hz = a->accel_rate_hz;
+      options.settle_s = a->settle_s;
+      if (isatty(STDERR_FILENO)) options.progress = draw_progress;
+      report = run_calibration_on_twin(robot, poses, options);
+    }
+    write_output(a->output, format_calibration_dataset(report.dataset));
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::cerr << summary(report, seconds);
+  });
+}
+
+}  // namespace settle::cli

@@ -1,0 +1,159 @@
+#pragma once
+/// \file calibration.hpp
+/// Calibration of the pose model (issue 6, the paper's sec. 4.2.2): plan a grid of rest poses,
+/// run them as long motions with a stop at each pose, find every stop in the log, identify
+/// its free decay and return one CalibrationSample per stop. The same extraction runs on the
+/// twin's log (calibrate_on_twin) and on a recorded log of a real arm (calibrate_from_log).
+/// Stops that cannot be identified are kept as failed samples with a reason, never dropped.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "settle/identify.hpp"
+#include "settle/io.hpp"
+#include "settle/pose_model.hpp"
+#include "settle/robot.hpp"
+#include "settle/twin.hpp"
+
+namespace settle {
+
+/// Size of the calibration grid.
+enum class CalibrationGrid {
+  /// The paper's grid: axis 2 at 7 positions (15° steps over 90°), axes 3 and 4 at 10
+  /// positions, axis 5 at 5 positions (15° steps), box-filtered: ≈ 2300 poses.
+  paper,
+  /// A demo grid: axis 2 at 4 positions (30° steps), axes 3, 4, 5 at 30–45° steps: ≈ 150 poses.
+  coarse,
+};
+
+/// "paper" or "coarse".
+std::string_view to_string(CalibrationGrid grid);
+
+/// Parses "paper" or "coarse"; throws InvalidArgument naming the value and both names.
+CalibrationGrid parse_calibration_grid(std::string_view name);
+
+/// An axis-aligned Cartesian box in the robot's base frame the flange must stay inside, plus a
+/// keep-out cylinder around the base axis (self-collision with the base and link 1).
+struct SafetyBox {
+  /// Lower corner [m].
+  std::array<double, 3> min_m{-1.1, -1.1, 0.25};
+  /// Upper corner [m].
+  std::array<double, 3> max_m{1.1, 1.1, 1.6};
+  /// Smallest distance of the flange from the base's z axis [m], ≥ 0.
+  double min_radius_m = 0.3;
+  /// True when `position_m` is inside the box and outside the keep-out cylinder.
+  [[nodiscard]] bool contains(const std::array<double, 3>& position_m) const;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
+  friend bool operator==(const SafetyBox&, const SafetyBox&) = default;
+};
+
+/// Settings of a calibration run on the twin.
+struct CalibrationOptions {
+  /// Grid planned by the CLI (calibrate_on_twin(robot, options) plans it).
+  CalibrationGrid grid = CalibrationGrid::paper;
+  /// Payloads [kg], each in [0, robot payload max]; one run per payload.
+  std::vector<double> payloads_kg{0.0, 8.0, 16.0};
+  /// Controller setpoint rate [Hz], in (0, 10000].
+  double command_rate_hz = 1000.0;
+  /// Accelerometer sample rate [Hz], in (0, 1e6].
+  double accel_rate_hz = 26667.0;
+  /// Rest after each stop [s], in [0.2, 60]: the free-decay window.
+  double settle_s = 1.5;
+  /// Seed of the accelerometer noise; chunk k of payload p uses seed + 1000 p + k.
+  std::uint64_t seed = 1;
+  /// Worker threads; 0 = std::thread::hardware_concurrency(). Results do not depend on it.
+  unsigned threads = 0;
+  /// Called after each chunk with (stops done, stops total), from worker threads but never
+  /// concurrently. May be empty.
+  std::function<void(std::size_t done, std::size_t total)> progress;
+  /// Fraction of each motor's maximum speed the moves use, in (0, 1]. The acceleration
+  /// reaches that speed in 0.25 s and the jerk that acceleration in 0.05 s (cr16_limits()'s
+  /// ratios), which excites the first mode at every stop.
+  double speed_fraction = 0.5;
+  /// Poses per simulated chunk (each chunk is one motion from the pose before it), ≥ 1. Fixed,
+  /// so results do not depend on the thread count.
+  std::size_t chunk_poses = 12;
+  /// Identification of each stop.
+  IdentifyOptions identify;
+  /// Throws InvalidArgument naming the first option out of range.
+  void validate() const;
+};
+
+/// The planned grid with the safety box used to filter it.
+std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& robot,
+                                                        CalibrationGrid grid, const SafetyBox& box);
+
+/// Poses [rad] of the grid (issue 6: axis 2 at 7 positions over 0–90°, axes 3, 4, 5 in 15°
+/// steps over usable ranges, axes 1 and 6 fixed at the home pose, poses whose flange leaves
+/// the default SafetyBox by forward kinematics dropped), in serpentine order so consecutive
+/// poses differ in one axis by one step. paper ≈ 2300 poses; coarse ≈ 150. Throws
+/// InvalidData for a robot that is not six-axis.
+std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& robot,
+                                                        CalibrationGrid grid);
+
+/// A calibration run with the reason of every failed stop.
+struct CalibrationReport {
+  /// One sample per stop, in run order.
+  CalibrationDataset dataset;
+  /// reasons[i]: why sample i failed; empty for an identified sample. Same size as samples.
+  std::vector<std::string> reasons;
+  /// Counts of each distinct failure reason (its identify status name), sorted by name.
+  [[nodiscard]] std::vector<std::pair<std::string, std::size_t>> failure_counts() const;
+  friend bool operator==(const CalibrationReport&, const CalibrationReport&) = default;
+};
+
+/// The commanded motion of one chunk: a rest-to-rest S-curve path from `start_rad` through
+/// every pose, resting options.settle_s at each, sampled at options.command_rate_hz. Throws
+/// InvalidArgument for poses outside the limits.
+JointCommand calibration_command(const Robot& robot, std::span<const double> start_rad,
+                                 std::span<const std::vector<double>> poses_rad,
+                                 const CalibrationOptions& options);
+
+/// The twin settings of a calibration run with the given noise seed.
+TwinConfig calibration_twin_config(const CalibrationOptions& options, std::uint64_t seed);
+
+/// The extraction shared by the twin and recorded logs: find_stops on the joint commands,
+/// identify_principal on acc x, y, z over each stop's rest, one sample per stop. The stop's
+/// pose is the command in the middle of its rest; the sample's mode is the lowest-frequency
+/// identified mode carrying at least 10 % of the dominant amplitude; quality is the fit's r².
+CalibrationReport extract_calibration(std::span<const double> time_s,
+                                      std::span<const std::vector<double>> commands_rad,
+                                      std::span<const std::vector<double>> acc, double payload_kg,
+                                      const IdentifyOptions& options);
+
+/// calibrate_on_twin with the reasons of failed stops.
+CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
+                                          const std::vector<std::vector<double>>& poses_rad,
+                                          const CalibrationOptions& options);
+
+/// Plans options.grid and runs it (see the next overload).
+CalibrationDataset calibrate_on_twin(const RobotDescription& robot,
+                                     const CalibrationOptions& options);
+
+/// Runs the poses on the twin as long motions with a stop at each pose (per payload, split in
+/// chunks of options.chunk_poses over threads), identifies every stop and returns one sample
+/// per stop, payloads in the order given; unidentified stops are kept with status failed.
+/// Throws InvalidArgument for bad options, a payload out of range or a pose outside limits.
+CalibrationDataset calibrate_on_twin(const RobotDescription& robot,
+                                     const std::vector<std::vector<double>>& poses_rad,
+                                     const CalibrationOptions& options);
+
+/// The same extraction from a recorded log: columns time_s, the six joint commands
+/// q1_cmd … q6_cmd (else q1 … q6, else J1_cmd … J6_cmd as `settle simulate` writes) [rad],
+/// acc_x, acc_y, acc_z (any consistent unit). Throws InvalidData naming a missing column,
+/// InvalidArgument for a payload that is negative or not finite.
+CalibrationReport calibration_report_from_log(const CsvTable& log, double payload_kg,
+                                              const IdentifyOptions& options = {});
+
+/// calibration_report_from_log(…).dataset.
+CalibrationDataset calibrate_from_log(const CsvTable& log, double payload_kg,
+                                      const IdentifyOptions& options = {});
+
+}  // namespace settle

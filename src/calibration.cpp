@@ -1,0 +1,365 @@
+// Calibration of the pose model: grid planning, twin runs, stop extraction (calibration.hpp).
+
+#include "settle/calibration.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <map>
+#include <mutex>
+#include <numbers>
+#include <sstream>
+#include <thread>
+
+#include "settle/error.hpp"
+#include "settle/trajectory.hpp"
+
+namespace settle {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(17);
+  s << v;
+  return s.str();
+}
+
+// One axis of the grid: `count` angles from `start_deg` in steps of `step_deg`.
+struct AxisGrid {
+  double start_deg;
+  double step_deg;
+  int count;
+};
+
+// Axis 2 over 0–90° (7 positions in the paper), axes 3 and 4 over the 135° spans the CR16
+// reaches without folding onto itself (10 positions each, the paper's count), axis 5 around
+// the flange-down 90° (5 positions). 7·10·10·5 = 3500 before the safety box.
+std::array<AxisGrid, 4> axes_of(CalibrationGrid grid) {
+  if (grid == CalibrationGrid::paper) {
+    return {AxisGrid{0, -15, 7}, AxisGrid{15, 15, 10}, AxisGrid{-60, 15, 10}, AxisGrid{60, 15, 5}};
+  }
+  return {AxisGrid{0, -30, 4}, AxisGrid{30, 30, 4}, AxisGrid{-45, 45, 3}, AxisGrid{60, 30, 3}};
+}
+
+}  // namespace
+
+std::string_view to_string(CalibrationGrid grid) {
+  return grid == CalibrationGrid::paper ? "paper" : "coarse";
+}
+
+CalibrationGrid parse_calibration_grid(std::string_view name) {
+  if (name == "paper") return CalibrationGrid::paper;
+  if (name == "coarse") return CalibrationGrid::coarse;
+  throw InvalidArgument("calibration grid '" + std::string(name) +
+                        "' is not known; use 'paper' or 'coarse'");
+}
+
+bool SafetyBox::contains(const std::array<double, 3>& p) const {
+  for (int a = 0; a < 3; ++a) {
+    if (!(p[a] >= min_m[a] && p[a] <= max_m[a])) return false;
+  }
+  return std::hypot(p[0], p[1]) >= min_radius_m;
+}
+
+std::string SafetyBox::to_string() const {
+  return "settle::SafetyBox{{" + num(min_m[0]) + ", " + num(min_m[1]) + ", " + num(min_m[2]) +
+         "}, {" + num(max_m[0]) + ", " + num(max_m[1]) + ", " + num(max_m[2]) + "}, " +
+         num(min_radius_m) + "}";
+}
+
+void CalibrationOptions::validate() const {
+  auto in = [](double v, double lo, double hi) { return std::isfinite(v) && v > lo && v <= hi; };
+  if (payloads_kg.empty()) throw InvalidArgument("calibration: payloads_kg is empty");
+  for (double p : payloads_kg) {
+    if (!std::isfinite(p) || p < 0.0) {
+      throw InvalidArgument("calibration: payload " + num(p) + " kg must be finite and >= 0");
+    }
+  }
+  if (!in(command_rate_hz, 0.0, 10000.0)) {
+    throw InvalidArgument("calibration: command_rate_hz " + num(command_rate_hz) +
+                          " must be in (0, 10000]");
+  }
+  if (!in(accel_rate_hz, 0.0, 1e6)) {
+    throw InvalidArgument("calibration: accel_rate_hz " + num(accel_rate_hz) +
+                          " must be in (0, 1e6]");
+  }
+  if (!(std::isfinite(settle_s) && settle_s >= 0.2 && settle_s <= 60.0)) {
+    throw InvalidArgument("calibration: settle_s " + num(settle_s) + " must be in [0.2, 60]");
+  }
+  if (!in(speed_fraction, 0.0, 1.0)) {
+    throw InvalidArgument("calibration: speed_fraction " + num(speed_fraction) +
+                          " must be in (0, 1]");
+  }
+  if (chunk_poses == 0) throw InvalidArgument("calibration: chunk_poses must be >= 1");
+  identify.validate();
+}
+
+std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& robot,
+                                                        CalibrationGrid grid,
+                                                        const SafetyBox& box) {
+  if (robot.motors.size() != kPoseJointCount) {
+    throw InvalidData("calibration grid: robot '" + robot.name + "' has " +
+                      std::to_string(robot.motors.size()) + " motors; the grid needs 6");
+  }
+  const Robot rigid(robot, default_payload(robot, 0.0));
+  const auto& limits = rigid.limits();
+  const auto ax = axes_of(grid);
+  std::vector<std::vector<double>> poses;
+  std::vector<double> q = robot.home_rad;
+  // Serpentine order: each inner axis runs forward, then backward on the next outer step, so
+  // consecutive poses differ by one step of one axis (short moves, like the paper's traversal).
+  int dir3 = 1, dir4 = 1, dir5 = 1;
+  for (int i2 = 0; i2 < ax[0].count; ++i2) {
+    for (int k3 = 0; k3 < ax[1].count; ++k3) {
+      const int i3 = dir3 > 0 ? k3 : ax[1].count - 1 - k3;
+      for (int k4 = 0; k4 < ax[2].count; ++k4) {
+        const int i4 = dir4 > 0 ? k4 : ax[2].count - 1 - k4;
+        for (int k5 = 0; k5 < ax[3].count; ++k5) {
+          const int i5 = dir5 > 0 ? k5 : ax[3].count - 1 - k5;
+          q[1] = (ax[0].start_deg + ax[0].step_deg * i2) * kDeg;
+          q[2] = (ax[1].start_deg + ax[1].step_deg * i3) * kDeg;
+          q[3] = (ax[2].start_deg + ax[2].step_deg * i4) * kDeg;
+          q[4] = (ax[3].start_deg + ax[3].step_deg * i5) * kDeg;
+          bool inside = true;
+          for (std::size_t j = 0; j < q.size(); ++j) {
+            inside = inside && q[j] >= limits[j].lower_rad && q[j] <= limits[j].upper_rad;
+          }
+          if (inside && box.contains(rigid.flange_pose(q).position_m)) poses.push_back(q);
+        }
+        dir5 = -dir5;
+      }
+      dir4 = -dir4;
+    }
+    dir3 = -dir3;
+  }
+  return poses;
+}
+
+std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& robot,
+                                                        CalibrationGrid grid) {
+  return plan_calibration_poses(robot, grid, SafetyBox{});
+}
+
+std::vector<std::pair<std::string, std::size_t>> CalibrationReport::failure_counts() const {
+  std::map<std::string, std::size_t> counts;
+  for (const std::string& r : reasons) {
+    if (r.empty()) continue;
+    ++counts[r.substr(0, r.find(':'))];
+  }
+  return {counts.begin(), counts.end()};
+}
+
+JointCommand calibration_command(const Robot& robot, std::span<const double> start_rad,
+                                 std::span<const std::vector<double>> poses_rad,
+                                 const CalibrationOptions& options) {
+  const std::size_t n = robot.motor_count();
+  PathRequest request;
+  request.waypoints_rad.emplace_back(start_rad.begin(), start_rad.end());
+  robot.check_pose(start_rad, "calibration start pose");
+  for (std::size_t i = 0; i < poses_rad.size(); ++i) {
+    robot.check_pose(poses_rad[i], "calibration pose " + std::to_string(i));
+    request.waypoints_rad.push_back(poses_rad[i]);
+  }
+  JointLimits& lim = request.limits;
+  lim = JointLimits{};
+  for (std::size_t j = 0; j < n; ++j) {
+    const JointLimit& l = robot.limits()[j];
+    const double v = options.speed_fraction * l.max_speed_rad_s;
+    lim.velocity_rad_s.push_back(v);
+    lim.acceleration_rad_s2.push_back(v / 0.25);
+    lim.jerk_rad_s3.push_back(v / 0.25 / 0.05);
+    lim.position_min_rad.push_back(l.lower_rad);
+    lim.position_max_rad.push_back(l.upper_rad);
+  }
+  request.profile = Profile::scurve;
+  request.dwell_s = options.settle_s;
+  const PlannedPath path = plan_path(request);
+  const JointTrajectory sampled = resample(path.trajectory, options.command_rate_hz);
+  return JointCommand{sampled.time_s, sampled.positions_rad};
+}
+
+TwinConfig calibration_twin_config(const CalibrationOptions& options, std::uint64_t seed) {
+  TwinConfig config;
+  config.command_rate_hz = options.command_rate_hz;
+  config.accelerometer.sample_rate_hz = options.accel_rate_hz;
+  config.seed = seed;
+  return config;
+}
+
+CalibrationReport extract_calibration(std::span<const double> time_s,
+                                      std::span<const std::vector<double>> commands_rad,
+                                      std::span<const std::vector<double>> acc, double payload_kg,
+                                      const IdentifyOptions& options) {
+  if (commands_rad.size() != kPoseJointCount) {
+    throw InvalidData("calibration log: " + std::to_string(commands_rad.size()) +
+                      " joint commands; 6 are needed");
+  }
+  if (!std::isfinite(payload_kg) || payload_kg < 0.0) {
+    throw InvalidArgument("calibration log: payload " + num(payload_kg) +
+                          " kg must be finite and >= 0");
+  }
+  const std::vector<Stop> stops = find_stops(time_s, commands_rad);
+  CalibrationReport report;
+  for (const Stop& stop : stops) {
+    CalibrationSample sample;
+    // The pose is the command in the middle of the rest: the stop is detected when the speed
+    // falls below the threshold, a few samples before the S-curve's tail reaches the pose, and
+    // the next move's first samples lie below it too.
+    const std::size_t middle = stop.index + (stop.end_index - stop.index) / 2;
+    for (std::size_t j = 0; j < kPoseJointCount; ++j) sample.pose_rad[j] = commands_rad[j][middle];
+    sample.payload_kg = payload_kg;
+    std::string reason;
+    // The window is the rest after the stop; identify finds the decay's start inside it (the
+    // servo lags the command by a few ms).
+    const IdentifyOptions& o = options;
+    const std::size_t begin = stop.index, end = stop.end_index;
+    if (end - begin < 16) {
+      reason =
+          "too-short: the rest after the stop holds " + std::to_string(end - begin) + " samples";
+    } else {
+      const std::span<const double> t = time_s.subspan(begin, end - begin);
+      std::vector<std::vector<double>> window;
+      for (const auto& a : acc)
+        window.emplace_back(a.begin() + static_cast<std::ptrdiff_t>(begin),
+                            a.begin() + static_cast<std::ptrdiff_t>(end));
+      const IdentifyResult r = identify_principal(t, window, o);
+      if (!r.ok()) {
+        reason = std::string(to_string(r.status)) + ": " + r.message;
+      } else {
+        // The first mode: the lowest frequency among the modes that carry a real share of the
+        // response (a weak low line can be noise; a strong high one is a wrist mode).
+        const IdentifiedMode* best = nullptr;
+        for (const IdentifiedMode& m : r.modes) {
+          if (m.amplitude < 0.1 * r.modes.front().amplitude) continue;
+          if (best == nullptr || m.frequency_hz < best->frequency_hz) best = &m;
+        }
+        if (best->damping_ratio < 0.0 || best->damping_ratio >= 1.0) {
+          reason = "bad-damping: identified damping ratio " + num(best->damping_ratio);
+        } else {
+          sample.frequency_hz = best->frequency_hz;
+          sample.damping_ratio = best->damping_ratio;
+          sample.frequency_std_hz = best->frequency_std_hz;
+          sample.damping_std = best->damping_std;
+          sample.quality = r.r_squared;
+        }
+      }
+    }
+    sample.status = reason.empty() ? SampleStatus::identified : SampleStatus::failed;
+    report.dataset.samples.push_back(sample);
+    report.reasons.push_back(reason);
+  }
+  return report;
+}
+
+CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
+                                          const std::vector<std::vector<double>>& poses_rad,
+                                          const CalibrationOptions& options) {
+  options.validate();
+  if (poses_rad.empty()) throw InvalidArgument("calibration: no poses to run");
+  // A chunk: one payload, poses [begin, end), started from the pose before it.
+  struct Chunk {
+    std::size_t payload, begin, end;
+  };
+  std::vector<Robot> robots;
+  for (double p : options.payloads_kg) robots.emplace_back(robot, default_payload(robot, p));
+  for (std::size_t i = 0; i < poses_rad.size(); ++i) {
+    robots.front().check_pose(poses_rad[i], "calibration pose " + std::to_string(i));
+  }
+  std::vector<Chunk> chunks;
+  for (std::size_t p = 0; p < robots.size(); ++p) {
+    for (std::size_t b = 0; b < poses_rad.size(); b += options.chunk_poses) {
+      chunks.push_back({p, b, std::min(poses_rad.size(), b + options.chunk_poses)});
+    }
+  }
+  std::vector<CalibrationReport> results(chunks.size());
+  const std::size_t total = poses_rad.size() * robots.size();
+  std::atomic<std::size_t> next{0};
+  std::size_t done = 0;
+  std::mutex mutex;
+  std::exception_ptr failure;
+  auto worker = [&] {
+    for (std::size_t c; (c = next.fetch_add(1)) < chunks.size();) {
+      try {
+        const Chunk& k = chunks[c];
+        const Robot& r = robots[k.payload];
+        // The first chunk starts from its second pose (a neighbour inside the box), so that
+        // its first stop too ends a move; the others from the pose before them.
+        std::vector<double> start = k.begin > 0            ? poses_rad[k.begin - 1]
+                                    : poses_rad.size() > 1 ? poses_rad[1]
+                                                           : poses_rad[0];
+        if (poses_rad.size() == 1) {
+          start[1] += start[1] - 15 * kDeg >= r.limits()[1].lower_rad ? -15 * kDeg : 15 * kDeg;
+        }
+        const std::span<const std::vector<double>> span(poses_rad.data() + k.begin,
+                                                        k.end - k.begin);
+        const JointCommand command = calibration_command(r, start, span, options);
+        const std::uint64_t seed = options.seed + 1000 * k.payload + k.begin / options.chunk_poses;
+        const SimulationLog log = simulate(r, calibration_twin_config(options, seed), command,
+                                           options.settle_s, "calibration motion");
+        const std::vector<std::vector<double>> acc(log.acc_mps2.begin(), log.acc_mps2.end());
+        results[c] = extract_calibration(log.time_s, log.command_rad, acc,
+                                         options.payloads_kg[k.payload], options.identify);
+        std::lock_guard lock(mutex);
+        done += k.end - k.begin;
+        if (options.progress) options.progress(done, total);
+      } catch (...) {
+        std::lock_guard lock(mutex);
+        if (!failure) failure = std::current_exception();
+        next.store(chunks.size());
+      }
+    }
+  };
+  unsigned threads = options.threads != 0 ? options.threads : std::thread::hardware_concurrency();
+  threads = std::clamp<unsigned>(threads, 1, static_cast<unsigned>(chunks.size()));
+  std::vector<std::thread> pool;
+  for (unsigned i = 1; i < threads; ++i) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+  CalibrationReport all;
+  for (CalibrationReport& r : results) {
+    all.dataset.samples.insert(all.dataset.samples.end(), r.dataset.samples.begin(),
+                               r.dataset.samples.end());
+    all.reasons.insert(all.reasons.end(), r.reasons.begin(), r.reasons.end());
+  }
+  return all;
+}
+
+CalibrationDataset calibrate_on_twin(const RobotDescription& robot,
+                                     const std::vector<std::vector<double>>& poses_rad,
+                                     const CalibrationOptions& options) {
+  return run_calibration_on_twin(robot, poses_rad, options).dataset;
+}
+
+CalibrationDataset calibrate_on_twin(const RobotDescription& robot,
+                                     const CalibrationOptions& options) {
+  return calibrate_on_twin(robot, plan_calibration_poses(robot, options.grid), options);
+}
+
+CalibrationReport calibration_report_from_log(const CsvTable& log, double payload_kg,
+                                              const IdentifyOptions& options) {
+  auto column = [&](std::size_t j) -> const std::vector<double>& {
+    const std::string k = std::to_string(j + 1);
+    for (const std::string& name : {"q" + k + "_cmd", "q" + k, "J" + k + "_cmd"}) {
+      if (log.has(name)) return log.column(name);
+    }
+    throw InvalidData(log.source + ": no command column for joint " + k + " (q" + k + "_cmd, q" +
+                      k + " or J" + k + "_cmd); columns are time_s, q1_cmd..q6_cmd, acc_x, " +
+                      "acc_y, acc_z");
+  };
+  std::vector<std::vector<double>> commands;
+  for (std::size_t j = 0; j < kPoseJointCount; ++j) commands.push_back(column(j));
+  std::vector<std::vector<double>> acc;
+  for (const char* a : {"acc_x", "acc_y", "acc_z"}) acc.push_back(log.column(a));
+  return extract_calibration(log.column("time_s"), commands, acc, payload_kg, options);
+}
+
+CalibrationDataset calibrate_from_log(const CsvTable& log, double payload_kg,
+                                      const IdentifyOptions& options) {
+  return calibration_report_from_log(log, payload_kg, options).dataset;
+}
+
+}  // namespace settle

@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# The contract of `settle calibrate` and `settle shape --model`, run against the real
+# executable: exit codes, the dataset columns, the summary, failed stops kept.
+# Usage: cli_calibrate.sh path/to/settle
+set -u
+settle=$1
+fail=0
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+
+expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
+  local want=$1 what=$2; shift 3
+  "$settle" "$@" >"$tmp/out" 2>"$tmp/err"
+  local got=$?
+  if [ "$got" != "$want" ]; then
+    echo "FAIL: $what: exit $got, expected $want: settle $*"; cat "$tmp/err"; fail=1
+  fi
+}
+expect_in() {  # expect_in FILE TEXT DESCRIPTION
+  if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in output:"; cat "$1"; fail=1; fi
+}
+
+expect_code 0 "calibrate help" -- calibrate --help
+expect_code 2 "unknown grid" -- calibrate --payload-kg 0 --grid fine -o "$tmp/d.csv"
+expect_in "$tmp/err" "fine" "unknown grid names the value"
+expect_code 2 "payload out of range" -- calibrate --payload-kg 0,20 -o "$tmp/d.csv"
+expect_in "$tmp/err" "20" "payload out of range names the value"
+expect_code 2 "payload missing" -- calibrate -o "$tmp/d.csv"
+expect_code 3 "missing log" -- calibrate --log "$tmp/nope.csv" --payload-kg 0
+expect_code 2 "two payloads with a log" -- calibrate --log "$tmp/nope.csv" --payload-kg 0,8
+
+# The grid: axes 1 and 6 fixed, 7 positions of axis 2.
+expect_code 0 "list poses" -- calibrate --grid paper --list-poses --payload-kg 0 -o "$tmp/grid.csv"
+rows=$(($(wc -l <"$tmp/grid.csv") - 1))
+[ "$rows" -gt 1800 ] && [ "$rows" -lt 2800 ] || { echo "FAIL: paper grid has $rows poses"; fail=1; }
+n2=$(tail -n +2 "$tmp/grid.csv" | cut -d, -f2 | sort -u | wc -l)
+[ "$n2" = 7 ] || { echo "FAIL: axis 2 takes $n2 values, not 7"; fail=1; }
+n16=$(tail -n +2 "$tmp/grid.csv" | cut -d, -f1,6 | sort -u | wc -l)
+[ "$n16" = 1 ] || { echo "FAIL: axes 1 and 6 are not fixed"; fail=1; }
+
+# Three poses of the coarse grid on the twin (low accelerometer rate to keep it quick).
+expect_code 0 "list coarse" -- calibrate --grid coarse --list-poses --payload-kg 0 -o "$tmp/coarse.csv"
+head -4 "$tmp/coarse.csv" >"$tmp/three.csv"
+expect_code 0 "calibrate on the twin" -- calibrate --poses "$tmp/three.csv" --payload-kg 8 \
+  --accel-rate-hz 2000 --settle-s 1 --threads 2 -o "$tmp/d.csv"
+expect_in "$tmp/err" "3 stops, 3 identified, 0 failed" "twin summary"
+expect_in "$tmp/d.csv" "q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,payload_kg,frequency_hz" "dataset header"
+[ "$(wc -l <"$tmp/d.csv")" = 4 ] || { echo "FAIL: dataset rows"; cat "$tmp/d.csv"; fail=1; }
+[ -s "$tmp/err" ] && ! grep -q $'\r' "$tmp/err" || { echo "FAIL: progress bar drawn on a pipe"; fail=1; }
+
+# A recorded log: two stops, a 10 Hz decay after the first, nothing after the second.
+awk 'BEGIN {
+  pi = 3.14159265358979; w = 2 * pi * 10; srand(5)
+  print "time_s,q1_cmd,q2_cmd,q3_cmd,q4_cmd,q5_cmd,q6_cmd,acc_x,acc_y,acc_z"
+  for (i = 0; i < 2600; i++) {
+    t = i / 1000; q = 0; a = 0
+    if (t < 0.2) q = 0.5 * t
+    else if (t < 1.2) { q = 0.1; s = t - 0.2; a = exp(-0.02 * w * s) * cos(w * s) }
+    else if (t < 1.4) q = 0.1 - 0.5 * (t - 1.2)
+    n = (t < 1.4) ? 0.001 * (rand() - 0.5) : 0
+    printf "%.4f,0,%.6f,0,0,0,0,%.6f,%.6f,9.8\n", t, q, 0.6 * a + n, 0.8 * a + n
+  }
+}' >"$tmp/log.csv"
+expect_code 0 "calibrate a log" -- calibrate --log "$tmp/log.csv" --payload-kg 4 -o "$tmp/l.csv"
+expect_in "$tmp/err" "2 stops, 1 identified, 1 failed" "log summary keeps the failed stop"
+expect_in "$tmp/err" "failed: 1 x" "failure reason counted"
+cut -d, -f1-7 "$tmp/log.csv" >"$tmp/noacc.csv"
+expect_code 3 "log without acc" -- calibrate --log "$tmp/noacc.csv" --payload-kg 4
+expect_in "$tmp/err" "acc_x" "missing column named"
+
+# shape --model: a model fitted to a smooth synthetic dataset, a path with two moves.
+awk 'BEGIN {
+  pi = 3.14159265358979; d = pi / 180
+  print "q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,payload_kg,frequency_hz,damping_ratio,frequency_std_hz,damping_std,quality,identified"
+  for (m = 0; m <= 16; m += 8) for (a2 = 0; a2 <= 90; a2 += 15) for (a3 = 0; a3 <= 120; a3 += 30)
+    for (a4 = -120; a4 <= 0; a4 += 30) for (a5 = -60; a5 <= 60; a5 += 60) {
+      f = 21 / sqrt(1 + m * (0.05 + 0.04 * sin(a2 * d + 0.5 * a3 * d)^2 + 0.01 * cos(a5 * d)))
+      printf "0,%.6f,%.6f,%.6f,%.6f,0,%g,%.6f,%.6f,0.01,0.0005,0.95,1\n", a2*d, a3*d, a4*d, a5*d, m, f, 0.004 + 6.3e-4 * f
+    }
+}' >"$tmp/data.csv"
+expect_code 0 "fit" -- fit "$tmp/data.csv" --model quadratic -o "$tmp/m.json"
+expect_code 0 "plan a path" -- trajectory --from-deg 0,0,30,-60,0,0 --via-deg 0,45,60,-60,0,0 \
+  --to-deg 0,90,120,-30,60,0 --dwell-s 0.5 -o "$tmp/path.csv"
+expect_code 0 "shape --model" -- shape "$tmp/path.csv" --model "$tmp/m.json" --payload-kg 8 -o "$tmp/s.csv"
+expect_in "$tmp/err" "segment 2" "one shaper per move"
+expect_in "$tmp/err" "zvd" "zvd by default"
+expect_code 2 "shape --model without payload" -- shape "$tmp/path.csv" --model "$tmp/m.json"
+expect_code 2 "shape --model with a frequency" -- shape "$tmp/path.csv" --model "$tmp/m.json" \
+  --payload-kg 8 --frequency-hz 10
+expect_code 3 "shape --model missing file" -- shape "$tmp/path.csv" --model "$tmp/no.json" --payload-kg 8
+
+exit $fail

@@ -1,0 +1,171 @@
+// settle calibration: the planned grid, the twin run against the robot's modal truth, the
+// log path against the twin path, failed stops, bad input.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <set>
+
+#include "settle/calibration.hpp"
+#include "settle/error.hpp"
+#include "test_support.hpp"
+
+namespace settle {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+// Fast settings: a low accelerometer rate (the first modes are 7–15 Hz) and short rests.
+CalibrationOptions fast_options() {
+  CalibrationOptions o;
+  o.payloads_kg = {8.0};
+  o.accel_rate_hz = 2000.0;
+  o.settle_s = 1.0;
+  o.threads = 2;
+  o.chunk_poses = 2;
+  return o;
+}
+
+TEST(Calibration, PaperGridFixesAxes1And6AndStaysInLimitsAndBox) {
+  const RobotDescription d = read_robot_description("cr16");
+  const auto poses = plan_calibration_poses(d, CalibrationGrid::paper);
+  // The paper measured 2328 poses per payload (sec. 4.2.2); ours is the same grid with our box.
+  EXPECT_GT(poses.size(), 1800u);
+  EXPECT_LT(poses.size(), 2800u);
+  const Robot robot(d, default_payload(d, 0.0));
+  const SafetyBox box;
+  std::set<long> axis2;
+  for (const auto& q : poses) {
+    ASSERT_EQ(q.size(), 6u);
+    EXPECT_EQ(q[0], d.home_rad[0]);
+    EXPECT_EQ(q[5], d.home_rad[5]);
+    EXPECT_NO_THROW(robot.check_pose(q));
+    EXPECT_TRUE(box.contains(robot.flange_pose(q).position_m));
+    axis2.insert(std::lround(q[1] / kDeg));
+  }
+  EXPECT_EQ(axis2.size(), 7u);
+  EXPECT_EQ(*axis2.rbegin() - *axis2.begin(), 90);
+  const auto coarse = plan_calibration_poses(d, CalibrationGrid::coarse);
+  EXPECT_GE(coarse.size(), 80u);
+  EXPECT_LE(coarse.size(), 200u);
+}
+
+TEST(Calibration, TwinRunReproducesTheModalTruth) {
+  const RobotDescription d = read_robot_description("cr16");
+  const auto grid = plan_calibration_poses(d, CalibrationGrid::coarse);
+  std::mt19937_64 rng(test::seed());
+  std::vector<std::vector<double>> poses;
+  const std::size_t first = std::uniform_int_distribution<std::size_t>(0, grid.size() - 4)(rng);
+  poses.assign(grid.begin() + static_cast<std::ptrdiff_t>(first),
+               grid.begin() + static_cast<std::ptrdiff_t>(first + 4));
+  const CalibrationOptions o = fast_options();
+  const CalibrationReport r = run_calibration_on_twin(d, poses, o);
+  ASSERT_EQ(r.dataset.samples.size(), poses.size());
+  const Robot robot = load_robot("cr16", 8.0);
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    const CalibrationSample& s = r.dataset.samples[i];
+    ASSERT_EQ(s.status, SampleStatus::identified) << r.reasons[i];
+    for (std::size_t j = 0; j < 6; ++j) EXPECT_NEAR(s.pose_rad[j], poses[i][j], 1e-12);
+    EXPECT_EQ(s.payload_kg, 8.0);
+    const ElasticMode truth = robot.modes(poses[i]).modes.front();
+    EXPECT_NEAR(s.frequency_hz, truth.frequency_hz, 0.02 * truth.frequency_hz) << "pose " << i;
+    EXPECT_NEAR(s.damping_ratio, truth.damping_ratio, 0.3 * truth.damping_ratio) << "pose " << i;
+  }
+}
+
+TEST(Calibration, LogPathEqualsTwinPath) {
+  const RobotDescription d = read_robot_description("cr16");
+  const auto grid = plan_calibration_poses(d, CalibrationGrid::coarse);
+  const std::vector<std::vector<double>> poses{grid[0], grid[1]};
+  CalibrationOptions o = fast_options();
+  o.threads = 1;
+  const CalibrationDataset twin = calibrate_on_twin(d, poses, o);
+  // The same run rebuilt by hand: start at the second pose, chunk 0's seed, through the CSV.
+  const Robot robot(d, default_payload(d, 8.0));
+  const JointCommand command = calibration_command(robot, poses[1], poses, o);
+  const SimulationLog log =
+      simulate(robot, calibration_twin_config(o, o.seed), command, o.settle_s);
+  std::vector<std::string> columns{"time_s"};
+  std::vector<std::vector<double>> data{log.time_s};
+  for (std::size_t j = 0; j < 6; ++j) {
+    columns.push_back("q" + std::to_string(j + 1) + "_cmd");
+    data.push_back(log.command_rad[j]);
+  }
+  const char* const acc_names[] = {"acc_x", "acc_y", "acc_z"};
+  for (std::size_t a = 0; a < 3; ++a) {
+    columns.emplace_back(acc_names[a]);
+    data.push_back(log.acc_mps2[a]);
+  }
+  const CsvTable table = parse_csv(format_csv(columns, data), "twin log");
+  EXPECT_EQ(calibrate_from_log(table, 8.0), twin);
+  EXPECT_EQ(twin.samples.size(), 2u);
+}
+
+// A synthetic log: two stops; after the first a 10 Hz decay (ζ 0.02), after the second
+// nothing moves. The first is identified at the synthetic truth; the second is kept, failed.
+TEST(Calibration, FailedStopIsReportedNotDropped) {
+  const double rate = 1000.0, f = 10.0, zeta = 0.02, w = 2 * std::numbers::pi * f;
+  std::vector<std::string> columns{"time_s", "q1", "q2",    "q3",    "q4",
+                                   "q5",     "q6", "acc_x", "acc_y", "acc_z"};
+  std::vector<std::vector<double>> data(columns.size());
+  std::mt19937_64 rng(test::seed());
+  std::normal_distribution<double> noise(0.0, 1e-3);
+  for (int i = 0; i < 2600; ++i) {
+    const double t = i / rate;
+    double q2 = 0.0, a = 0.0;
+    if (t < 0.2) {
+      q2 = 0.1 * t / 0.2;
+    } else if (t < 1.2) {
+      q2 = 0.1;
+      const double tau = t - 0.2;
+      a = std::exp(-zeta * w * tau) * std::cos(w * std::sqrt(1 - zeta * zeta) * tau);
+    } else if (t < 1.4) {
+      q2 = 0.1 - 0.1 * (t - 1.2) / 0.2;
+    }
+    const double row[] = {t, 0, q2, 0, 0, 0, 0, 0.6 * a + noise(rng), 0.8 * a + noise(rng), 9.8};
+    for (std::size_t c = 0; c < columns.size(); ++c) data[c].push_back(row[c]);
+  }
+  // The second stop's acc_z is exactly constant and x, y are pure noise: no decaying mode.
+  for (std::size_t i = 1400; i < data[0].size(); ++i) data[7][i] = data[8][i] = 0.0;
+  const CalibrationReport r =
+      calibration_report_from_log(parse_csv(format_csv(columns, data), "s"), 4.0);
+  ASSERT_EQ(r.dataset.samples.size(), 2u);
+  EXPECT_EQ(r.dataset.samples[0].status, SampleStatus::identified) << r.reasons[0];
+  EXPECT_NEAR(r.dataset.samples[0].frequency_hz, f, 0.01);
+  EXPECT_NEAR(r.dataset.samples[0].damping_ratio, zeta, 0.002);
+  EXPECT_NEAR(r.dataset.samples[0].pose_rad[1], 0.1, 1e-12);
+  EXPECT_EQ(r.dataset.samples[1].status, SampleStatus::failed);
+  EXPECT_FALSE(r.reasons[1].empty());
+  EXPECT_EQ(r.dataset.failed_count(), 1u);
+  ASSERT_EQ(r.failure_counts().size(), 1u);
+}
+
+TEST(Calibration, BadInput) {
+  EXPECT_THROW(parse_calibration_grid("fine"), InvalidArgument);
+  const RobotDescription d = read_robot_description("cr16");
+  const auto grid = plan_calibration_poses(d, CalibrationGrid::coarse);
+  CalibrationOptions o = fast_options();
+  o.payloads_kg = {20.0};
+  EXPECT_THROW(calibrate_on_twin(d, {grid[0]}, o), InvalidArgument);
+  o.payloads_kg = {-1.0};
+  EXPECT_THROW(calibrate_on_twin(d, {grid[0]}, o), InvalidArgument);
+  o = fast_options();
+  EXPECT_THROW(calibrate_on_twin(d, {}, o), InvalidArgument);
+  EXPECT_THROW(calibrate_on_twin(d, {{0, 0, 3.0, 0, 0, 0}}, o), InvalidArgument);  // J3 > 160°
+  o.settle_s = 0.0;
+  EXPECT_THROW(calibrate_on_twin(d, {grid[0]}, o), InvalidArgument);
+  const CsvTable no_acc =
+      parse_csv("time_s,q1,q2,q3,q4,q5,q6,acc_x,acc_y\n0,0,0,0,0,0,0,0,0\n", "t");
+  EXPECT_THROW(calibrate_from_log(no_acc, 0.0), InvalidData);
+  const CsvTable no_q6 =
+      parse_csv("time_s,q1,q2,q3,q4,q5,acc_x,acc_y,acc_z\n0,0,0,0,0,0,0,0,0\n", "t");
+  EXPECT_THROW(calibrate_from_log(no_q6, 0.0), InvalidData);
+  const CsvTable ok =
+      parse_csv("time_s,q1,q2,q3,q4,q5,q6,acc_x,acc_y,acc_z\n0,0,0,0,0,0,0,0,0,0\n", "t");
+  EXPECT_THROW(calibrate_from_log(ok, -1.0), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace settle
