@@ -53,6 +53,7 @@ void register_shape(CLI::App& app);
 void register_trajectory(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_demo(CLI::App& app);
+void register_calibrate(CLI::App& app);
 
 /// Writes text to a file atomically or, for "-" or empty, to stdout.
 void write_output(const std::string& path, const std::string& content);

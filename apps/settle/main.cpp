@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   register_trajectory(app);
   register_evaluate(app);
   register_demo(app);
+  register_calibrate(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
