@@ -136,10 +136,15 @@ double detect_quantum(std::span<const double> x) {
   return 0.0;
 }
 
-// Indices of clipped samples: at or beyond the sensor range if it is known, otherwise runs
-// of at least two equal samples at the record's maximum or minimum (a saturated converter
-// repeats its end code; a free decay does not repeat its extreme).
-std::vector<std::size_t> clipped_samples(std::span<const double> x, double sensor_range) {
+// Indices of clipped samples: at or beyond the sensor range if it is known; otherwise runs
+// of equal samples at the record's maximum or minimum that a free decay would not produce.
+// Unquantised, a decay never repeats its extreme exactly, so two equal samples are a clip.
+// Quantised (step `quantum` > 0), the top of an oversampled peak repeats its code for many
+// samples, so a clip needs at least three, entered or left by a step of at least 5 % of the
+// largest deviation from the median (a saturated converter is driven into its rail; a peak
+// creeps up to its top one code at a time).
+std::vector<std::size_t> clipped_samples(std::span<const double> x, double sensor_range,
+                                         double quantum) {
   std::vector<std::size_t> out;
   if (x.empty()) return out;
   if (sensor_range > 0.0) {
@@ -149,17 +154,25 @@ std::vector<std::size_t> clipped_samples(std::span<const double> x, double senso
   }
   const auto [lo, hi] = std::minmax_element(x.begin(), x.end());
   if (*lo == *hi) return out;
-  for (std::size_t i = 0; i < x.size(); ++i) {
+  const double mid = sampled_median(x);
+  const double steep = 0.05 * std::max(*hi - mid, mid - *lo);
+  const std::size_t min_run = quantum > 0.0 ? 3 : 2;
+  for (std::size_t i = 0; i < x.size();) {
+    std::size_t j = i;
+    while (j + 1 < x.size() && x[j + 1] == x[i]) ++j;
+    const std::size_t run = j - i + 1;
     const bool at_extreme = x[i] == *lo || x[i] == *hi;
-    const bool repeated = (i > 0 && x[i - 1] == x[i]) || (i + 1 < x.size() && x[i + 1] == x[i]);
-    if (at_extreme && repeated) out.push_back(i);
+    const bool entered = i > 0 && std::abs(x[i] - x[i - 1]) >= steep;
+    const bool left = j + 1 < x.size() && std::abs(x[j + 1] - x[j]) >= steep;
+    if (at_extreme && run >= min_run && (quantum == 0.0 || entered || left))
+      for (std::size_t k = i; k <= j; ++k) out.push_back(k);
+    i = j + 1;
   }
   // An isolated extreme: the largest deviation from the median, both neighbours below half
   // of it and beyond 8 robust standard deviations (1.4826 × MAD) of the record. A
   // band-limited signal cannot do that, nor can Gaussian noise; a converter hitting its rail
   // during an impact does (the measured cantilever releases show exactly this).
   if (out.empty() && x.size() >= 3) {
-    const double mid = sampled_median(x);
     std::vector<double> deviation(x.size());
     std::size_t k = 0;
     for (std::size_t i = 0; i < x.size(); ++i) {
@@ -210,14 +223,17 @@ IdentifiedMode to_mode(const Component& c, const Eigen::Matrix4d& cov, std::comp
   const std::complex<double> amp = fitted / gain;
   m.amplitude = std::abs(amp);
   m.phase_rad = std::arg(amp);
-  Eigen::Vector4d gf(c.sigma / wn / (2.0 * kPi), c.omega / wn / (2.0 * kPi), 0.0, 0.0);
-  Eigen::Vector4d gz(c.omega * c.omega / (wn * wn * wn), -c.sigma * c.omega / (wn * wn * wn), 0.0,
-                     0.0);
+  // Delta method: var(g(θ)) = ∇gᵀ Σ ∇g over the (σ, ω) or (a, b) pair the quantity depends
+  // on (an infinite variance elsewhere in Σ must not turn into 0 · ∞).
+  const auto spread = [&](int i, double gi, int j, double gj) {
+    const double v = gi * gi * cov(i, i) + 2.0 * gi * gj * cov(i, j) + gj * gj * cov(j, j);
+    return std::isnan(v) ? std::numeric_limits<double>::infinity() : std::sqrt(std::max(0.0, v));
+  };
   const double af = std::max(std::abs(fitted), 1e-300);
-  Eigen::Vector4d ga(0.0, 0.0, c.a / af / std::abs(gain), c.b / af / std::abs(gain));
-  m.frequency_std_hz = std::sqrt(std::max(0.0, gf.dot(cov * gf)));
-  m.damping_std = std::sqrt(std::max(0.0, gz.dot(cov * gz)));
-  m.amplitude_std = std::sqrt(std::max(0.0, ga.dot(cov * ga)));
+  m.frequency_std_hz = spread(0, c.sigma / wn / (2.0 * kPi), 1, c.omega / wn / (2.0 * kPi));
+  m.damping_std =
+      spread(0, c.omega * c.omega / (wn * wn * wn), 1, -c.sigma * c.omega / (wn * wn * wn));
+  m.amplitude_std = spread(2, c.a / af / std::abs(gain), 3, c.b / af / std::abs(gain));
   m.snr_db = noise_std > 0.0
                  ? 10.0 * std::log10(m.amplitude * m.amplitude / (2.0 * noise_std * noise_std))
                  : std::numeric_limits<double>::infinity();
@@ -243,7 +259,7 @@ bool same_resonance(const Component& a, const Component& b, double duration) {
 }
 
 // At most this many components enter the nonlinear fit.
-constexpr std::size_t kMaxComponents = 16;
+constexpr std::size_t kMaxComponents = 10;
 
 // Undamped natural frequency [Hz] of a component.
 double natural_hz(const Component& c) {
@@ -289,7 +305,7 @@ ModelFit fit_and_prune(const Samples& s, std::vector<Component> comps, double of
   const double nyquist = kPi * s.rate_hz;
   // Iterations per nonlinear pass: a pass that ends with components pruned is restarted
   // without them, so spending the full budget on it would be wasted.
-  constexpr std::size_t kPassIterations = 40, kTotalIterations = 200;
+  constexpr std::size_t kPassIterations = 30, kTotalIterations = 120;
   std::size_t spent = 0;
   bool linear_done = false;
   for (int pass = 0; pass < 40; ++pass) {
@@ -521,7 +537,8 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   }
 
   // 2. Clipped samples: the window starts after the last one.
-  const std::vector<std::size_t> clipped = clipped_samples(xw, options.sensor_range);
+  const std::vector<std::size_t> clipped =
+      clipped_samples(xw, options.sensor_range, result.quantum);
   result.clipped_samples = clipped.size();
   const std::size_t first = clipped.empty() ? b0 : b0 + clipped.back() + 1;
   const auto too_short = [&](std::size_t from, std::size_t to) {
@@ -560,12 +577,13 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   const double offset0 = sampled_median(u0);
 
   // 4. Band: the given one, or up to the highest spectral peak that clears the noise and lies
-  //    within −20 dB of the strongest (the N strongest with `modes` = N). The record is
-  //    band-limited to 1.25 times that and decimated to samples_per_cycle samples per cycle
-  //    of it, by a linear-phase FIR whose edges are discarded: an FIR maps e^{λt} to
-  //    H(λ) e^{λt} exactly once its support lies inside the decay, so frequency and damping
-  //    pass untouched and the amplitude is corrected by H(λ) (a forward–backward IIR would
-  //    leave start-up transients that decay only slowly).
+  //    within −30 dB of the strongest (the N strongest with `modes` = N); a short-lived mode's
+  //    peak is lower than its amplitude suggests by its decay time, hence the wide margin. The
+  //    record is band-limited to 1.25 times that and decimated to samples_per_cycle samples per
+  //    cycle of it, by a linear-phase FIR whose edges are discarded: an FIR maps e^{λt} to H(λ)
+  //    e^{λt} exactly once its support lies inside the decay, so frequency and damping pass
+  //    untouched and the amplitude is corrected by H(λ) (a forward–backward IIR would leave
+  //    start-up transients that decay only slowly).
   const double record_s = static_cast<double>(u0.size() - 1) / rate;
   const double fmin = options.band_hz ? options.band_hz->low : 0.0;
   double f_high = 0.0;
@@ -575,7 +593,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     const auto peaks = detail::spectral_peaks(u0, rate, 1.5 / record_s, 0.45 * rate);
     for (std::size_t i = 0; i < peaks.size(); ++i) {
       const bool wanted =
-          options.modes > 0 ? i < options.modes : peaks[i].relative_amplitude >= 0.1;
+          options.modes > 0 ? i < options.modes : peaks[i].relative_amplitude >= 0.03;
       if (wanted) f_high = std::max(f_high, peaks[i].frequency_hz);
     }
     if (f_high <= 0.0) f_high = 0.45 * rate;
@@ -612,16 +630,28 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     const double w = 2.0 * kPi * (f_dominant > 0.0 ? f_dominant : f_high);
     std::vector<double> envelope(smooth.size());
     for (std::size_t j = 0; j < smooth.size(); ++j) {
-      const std::size_t a = j == 0 ? 0 : j - 1, b = std::min(j + 1, smooth.size() - 1);
-      const double slope = (smooth[b] - smooth[a]) * step_rate /
-                           static_cast<double>(std::max<std::size_t>(b - a, 1));
-      envelope[j] = std::hypot(smooth[j] - offset0, slope / w);
+      double slope = 0.0;  // second-order differences, one-sided at the ends
+      if (smooth.size() >= 3) {
+        if (j == 0) {
+          slope = (-3.0 * smooth[0] + 4.0 * smooth[1] - smooth[2]) * 0.5 * step_rate;
+        } else if (j + 1 == smooth.size()) {
+          slope = (3.0 * smooth[j] - 4.0 * smooth[j - 1] + smooth[j - 2]) * 0.5 * step_rate;
+        } else {
+          slope = (smooth[j + 1] - smooth[j - 1]) * 0.5 * step_rate;
+        }
+      }
+      // Unfiltered samples are not oversampled enough for a derivative through the noise.
+      envelope[j] =
+          factor >= 2 ? std::hypot(smooth[j] - offset0, slope / w) : std::abs(smooth[j] - offset0);
     }
     const double peak = *std::max_element(envelope.begin(), envelope.end());
     std::size_t j = 0;
     while (j + 1 < envelope.size() && envelope[j] < 0.8 * peak) ++j;
     skip = j == 0 ? 0 : (factor >= 2 ? j * factor + dec.delay() : j);
   }
+  // A start that leaves too little to fit (the envelope of pure noise peaks anywhere) falls
+  // back to the beginning: the fit then finds whatever there is, or nothing.
+  if (u0.size() < skip + std::max<std::size_t>(64, dec.taps.size() + 12 * factor)) skip = 0;
   const std::span<const double> u = u0.subspan(std::min(skip, u0.size()));
   const double t0 = t[first] + static_cast<double>(skip) / rate;
   const std::size_t start = uniform ? first + skip : std::min(t.index_at(t0 - 1e-9 / rate), e0 - 1);
@@ -710,6 +740,13 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
         const double noise = detail::periodogram_noise_std(grid.y);
         fit = options.method == IdentifyMethod::log_decrement ? detail::log_decrement(grid, noise)
                                                               : detail::two_peak(grid, noise);
+        // The same significance test as for the other estimators: peaks picked out of noise
+        // are no mode.
+        if (!fit.components.empty() && !(detail::component_energy(grid, fit.components.front()) >=
+                                         threshold * std::max(fit.noise_var, noise_floor_var))) {
+          fit.components.clear();
+          fit.covariance.resize(0, 0);
+        }
         order = fit.components.size() * 2;
         break;
       }
@@ -927,9 +964,10 @@ IdentifyResult identify_principal(std::span<const double> time_s,
     const std::span<const double> w(axis.data() + b0, e0 - b0);
     const double med = sampled_median(w);
     for (std::size_t i = b0; i < e0; ++i) magnitude[i] += (axis[i] - med) * (axis[i] - med);
-    const auto clipped = clipped_samples(w, options.sensor_range);
+    const double q = options.quantum > 0.0 ? options.quantum : detect_quantum(w);
+    const auto clipped = clipped_samples(w, options.sensor_range, q);
     if (!clipped.empty()) first_valid = std::max(first_valid, b0 + clipped.back() + 1);
-    if (options.quantum == 0.0) quantum = std::max(quantum, detect_quantum(w));
+    if (options.quantum == 0.0) quantum = std::max(quantum, q);
   }
   std::size_t start = b0;
   if (!options.start_s) {

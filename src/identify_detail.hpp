@@ -79,7 +79,7 @@ std::vector<Component> matrix_pencil(std::span<const double> y, double rate_hz,
 ModelFit nonlinear_fit(const Samples& s, std::vector<Component> seed, double offset_seed,
                        std::size_t max_iterations = 200);
 
-// Peaks of the periodogram of uniform samples (Hann window, 4x zero-padding): up to
+// Peaks of the periodogram of uniform samples (right half of a Hann window, 4x zero-padding): up to
 // `max_count` components seeded at the peak frequencies (between fmin and fmax [Hz]) whose
 // power exceeds `threshold` times the noise level, strongest first.
 std::vector<Component> periodogram_seeds(std::span<const double> y, double rate_hz,
@@ -119,8 +119,8 @@ Decimator design_decimator(double rate_hz, std::size_t factor, double passband_h
 std::vector<double> decimate(std::span<const double> x, const Decimator& d);
 
 // Frequencies [Hz] of the local maxima of the power spectrum of x (block-averaged to at most
-// ~2 kHz first, Hann window), strongest first, with their amplitudes relative to the largest,
-// restricted to [fmin, fmax].
+// ~2 kHz first, right half of a Hann window), strongest first, with their amplitudes relative to
+// the largest, restricted to [fmin, fmax].
 struct SpectralPeak {
   double frequency_hz = 0.0;
   double relative_amplitude = 0.0;

@@ -200,10 +200,27 @@ MatrixXd covariance_from_jacobian(const MatrixXd& jac, double noise_var) {
   }
   const MatrixXd as = scale.asDiagonal() * a * scale.asDiagonal();
   Eigen::SelfAdjointEigenSolver<MatrixXd> eig(as);
-  if (eig.info() != Eigen::Success || eig.eigenvalues().minCoeff() < 1e-13) return {};
-  const MatrixXd inv = eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() *
-                       eig.eigenvectors().transpose();
-  return noise_var * (scale.asDiagonal() * inv * scale.asDiagonal());
+  if (eig.info() != Eigen::Success) return {};
+  // Pseudo-inverse: a direction with an eigenvalue below 1e-12 of the largest is not
+  // identified by the data (two nuisance components that have become indistinguishable, say).
+  // It is left out, and every parameter it involves gets an infinite variance, so that a
+  // mode is never reported more certain than the data make it.
+  const VectorXd& ev = eig.eigenvalues();
+  const double cutoff = 1e-12 * ev.maxCoeff();
+  MatrixXd inv = MatrixXd::Zero(as.rows(), as.cols());
+  std::vector<Eigen::Index> unidentified;
+  for (Eigen::Index k = 0; k < ev.size(); ++k) {
+    const VectorXd v = eig.eigenvectors().col(k);
+    if (ev(k) > cutoff) {
+      inv += v * v.transpose() / ev(k);
+    } else {
+      for (Eigen::Index i = 0; i < v.size(); ++i)
+        if (std::abs(v(i)) > 1e-3) unidentified.push_back(i);
+    }
+  }
+  MatrixXd cov = noise_var * (scale.asDiagonal() * inv * scale.asDiagonal());
+  for (Eigen::Index i : unidentified) cov(i, i) = std::numeric_limits<double>::infinity();
+  return cov;
 }
 
 }  // namespace

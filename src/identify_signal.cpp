@@ -38,9 +38,12 @@ double median_of(std::vector<double> v) {
   return *mid;
 }
 
-// |Hann-windowed FFT|² of the mean-removed samples, zero-padded to `pad` times the next power
-// of two; also returns Σw² for the noise normalisation.
-std::vector<double> hann_power(std::span<const double> y, std::size_t pad, double& sum_w2) {
+// |windowed FFT|² of the mean-removed samples, zero-padded to `pad` times the next power of
+// two; also returns Σw² for the noise normalisation. The window is a Hann window, or with
+// `decay` its right half (full weight at the start, zero at the end): a free decay tapers
+// itself at the start, and a full Hann window would erase a mode that dies out early.
+std::vector<double> hann_power(std::span<const double> y, std::size_t pad, double& sum_w2,
+                               bool decay = false) {
   const std::size_t n = y.size();
   double mean = 0.0;
   for (double v : y) mean += v;
@@ -48,8 +51,8 @@ std::vector<double> hann_power(std::span<const double> y, std::size_t pad, doubl
   std::vector<std::complex<double>> a(next_pow2(n) * pad);
   sum_w2 = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
-    const double w =
-        0.5 - 0.5 * std::cos(2.0 * kPi * (static_cast<double>(i) + 0.5) / static_cast<double>(n));
+    const double x = (static_cast<double>(i) + 0.5) / static_cast<double>(n);
+    const double w = decay ? 0.5 + 0.5 * std::cos(kPi * x) : 0.5 - 0.5 * std::cos(2.0 * kPi * x);
     a[i] = w * (y[i] - mean);
     sum_w2 += w * w;
   }
@@ -57,6 +60,16 @@ std::vector<double> hann_power(std::span<const double> y, std::size_t pad, doubl
   std::vector<double> p(a.size() / 2 + 1);
   for (std::size_t k = 0; k < p.size(); ++k) p[k] = std::norm(a[k]);
   return p;
+}
+
+// True when local maximum k of the power spectrum stands out by 3 dB: its power is at least
+// twice the higher of the two lowest points between it and the nearest stronger bins on
+// either side (its prominence). Ripples on the tail of a strongly damped line do not.
+bool prominent(const std::vector<double>& p, std::size_t k) {
+  double left = p[k], right = p[k];
+  for (std::size_t j = k; j-- > 0 && p[j] <= p[k];) left = std::min(left, p[j]);
+  for (std::size_t j = k + 1; j < p.size() && p[j] <= p[k]; ++j) right = std::min(right, p[j]);
+  return p[k] >= 2.0 * std::max(left, right);
 }
 
 }  // namespace
@@ -173,23 +186,44 @@ std::vector<SpectralPeak> spectral_peaks(std::span<const double> x, double rate_
   std::vector<SpectralPeak> peaks;
   if (y.size() < 8) return peaks;
   double sum_w2 = 0.0;
-  const std::vector<double> p = hann_power(y, 2, sum_w2);
+  const std::vector<double> p = hann_power(y, 2, sum_w2, true);
   const double df = rate0 / static_cast<double>(2 * (p.size() - 1));
-  // A peak must clear the noise: white-noise bins are exponential with mean median / ln 2,
-  // so a threshold of ln(100 · bins) times that lets a noise bin through once in 100 records.
-  std::vector<double> bins(p.begin() + 1, p.end() - 1);
-  const auto mid = bins.begin() + static_cast<std::ptrdiff_t>(bins.size() / 2);
-  std::nth_element(bins.begin(), mid, bins.end());
-  const double noise = *mid / std::numbers::ln2;
-  const double floor = std::log(100.0 * static_cast<double>(p.size())) * noise;
+  // A peak must stand out of its surroundings by more than noise can make it: its excess over
+  // the median power within ±max(24 bins (6 to 12 of the record's resolution), a quarter of
+  // its own frequency) must be 20 times the mean power of a noise bin (the median of the
+  // whole spectrum over ln 2). The tail of a stronger line has no maxima of its own, so the
+  // only spurious maxima are noise, and a noise bin exceeds its mean 20-fold with probability
+  // e^{−20} ≈ 2e-9; a weak short-lived mode on the tail of a strong one still passes.
+  std::vector<double> all(p.begin() + 1, p.end() - 1);
+  const auto middle = all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2);
+  std::nth_element(all.begin(), middle, all.end());
+  const double noise = *middle / std::numbers::ln2;
+  const auto background = [&](std::size_t k) {
+    const std::size_t w = std::max<std::size_t>(24, k / 4), lo = k > w ? k - w : 1,
+                      hi = std::min(k + w, p.size() - 2);
+    // At most 65 evenly spread bins: a median estimate as good as the full one for this test,
+    // and the cost stays linear for a white-noise record whose every maximum is examined.
+    const std::size_t count = std::min<std::size_t>(hi - lo + 1, 65);
+    std::vector<double> around(count);
+    for (std::size_t i = 0; i < count; ++i)
+      around[i] = p[lo + (count > 1 ? i * (hi - lo) / (count - 1) : 0)];
+    const auto mid = around.begin() + static_cast<std::ptrdiff_t>(around.size() / 2);
+    std::nth_element(around.begin(), mid, around.end());
+    return *mid;
+  };
+  // Amplitudes relative to the strongest bin in range, accepted as a peak or not; only
+  // maxima within −40 dB of it are examined further (the callers use −30 dB).
   double largest = 0.0;
   for (std::size_t k = 1; k + 1 < p.size(); ++k) {
     const double f = static_cast<double>(k) * df;
-    if (f < fmin_hz || f > fmax_hz) continue;
-    if (p[k] >= p[k - 1] && p[k] > p[k + 1] && p[k] > floor) {
+    if (f >= fmin_hz && f <= fmax_hz) largest = std::max(largest, std::sqrt(p[k]));
+  }
+  for (std::size_t k = 1; k + 1 < p.size(); ++k) {
+    const double f = static_cast<double>(k) * df;
+    if (f < fmin_hz || f > fmax_hz || std::sqrt(p[k]) < 0.01 * largest) continue;
+    if (p[k] >= p[k - 1] && p[k] > p[k + 1] && prominent(p, k) &&
+        p[k] - background(k) > 20.0 * noise)
       peaks.push_back({f, std::sqrt(p[k])});
-      largest = std::max(largest, std::sqrt(p[k]));
-    }
   }
   if (largest <= 0.0) return {};
   for (auto& pk : peaks) pk.relative_amplitude /= largest;
@@ -216,7 +250,7 @@ std::vector<Component> periodogram_seeds(std::span<const double> y, double rate_
   const std::size_t n = y.size();
   if (n < 8) return seeds;
   double sum_w2 = 0.0;
-  const std::vector<double> p = hann_power(y, 4, sum_w2);
+  const std::vector<double> p = hann_power(y, 4, sum_w2, true);
   const std::vector<double> bins(p.begin() + 1, p.end() - 1);
   const double noise = median_of(bins) / std::numbers::ln2;
   const double df = rate_hz / static_cast<double>(2 * (p.size() - 1));
@@ -237,8 +271,8 @@ std::vector<Component> periodogram_seeds(std::span<const double> y, double rate_
   for (const Peak& pk : found) {
     if (seeds.size() >= max_count) break;
     const std::size_t k = pk.k;
-    // Side lobes of a stronger line are local maxima too: skip what lies within its Hann
-    // main lobe (2 bins of the unpadded length) and the first side lobes (3 bins).
+    // Side lobes of a stronger line are local maxima too: skip what lies within its main
+    // lobe and first side lobes (3.5 bins of the unpadded length).
     const double fk = static_cast<double>(k) * df;
     if (std::any_of(taken.begin(), taken.end(),
                     [&](double f) { return std::abs(f - fk) < 3.5 / duration; }))
@@ -250,12 +284,12 @@ std::vector<Component> periodogram_seeds(std::span<const double> y, double rate_
     const double den = l0 - 2.0 * l1 + l2;
     const double shift = den < 0.0 ? std::clamp(0.5 * (l0 - l2) / den, -0.5, 0.5) : 0.0;
     const double f = (static_cast<double>(k) + shift) * df;
-    // Half-power width minus the Hann main lobe's (1.44 bins of the unpadded length): for a
-    // Lorentzian line the full width at half power is σ/π [Hz].
+    // Half-power width minus the window's own (about one bin of the unpadded length for the
+    // half Hann window): for a Lorentzian line the full width at half power is σ/π [Hz].
     std::size_t lo = k, hi = k;
     while (lo > 1 && p[lo] > 0.5 * p[k]) --lo;
     while (hi + 2 < p.size() && p[hi] > 0.5 * p[k]) ++hi;
-    const double width = static_cast<double>(hi - lo) * df - 1.44 / duration;
+    const double width = static_cast<double>(hi - lo) * df - 1.0 / duration;
     const double sigma = kPi * std::max(width, 0.5 / duration);
     seeds.push_back({sigma, 2.0 * kPi * f, 0.0, 0.0});
   }

@@ -7,6 +7,7 @@ add_executable(settle_tests
   test_design.cpp
   test_robustness.cpp
   test_io.cpp
+  test_identify.cpp
 )
 target_link_libraries(settle_tests PRIVATE settle::core settle::io GTest::gtest_main)
 target_compile_definitions(settle_tests PRIVATE

@@ -122,7 +122,9 @@ struct IdentifyOptions {
   /// Number of modes wanted (the strongest ones); 0 reports every significant decaying mode.
   std::size_t modes = 0;
   /// Only modes with frequency in this band [Hz] are searched for and reported; the record is
-  /// band-limited to just above its upper edge. Absent: from the spectrum of the record.
+  /// band-limited to just above its upper edge. Absent: up to 1.25 times the highest peak of
+  /// the record's spectrum within −30 dB of the strongest (records faster than ~2 kHz are
+  /// looked at up to ~900 Hz).
   std::optional<Range> band_hz;
   /// The window starts no earlier than this time [s]; absent: at the decay after the largest
   /// motion (the first sample within 80 % of the record's largest deviation from its median).

@@ -1,0 +1,633 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <functional>
+#include <iostream>
+#include <numbers>
+#include <random>
+
+#include "../src/identify_detail.hpp"  // the decimating filter's exactness is tested directly
+#include "settle/error.hpp"
+#include "settle/identify.hpp"
+#include "settle/io.hpp"
+#include "test_support.hpp"
+
+using namespace settle;
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+// The paper's sensor (Table 2): 26.667 kHz, 0.488 mg/LSB; signals below are in g.
+constexpr double kPaperRate = 26667.0;
+constexpr double kLsb = 0.488e-3;
+
+struct TrueMode {
+  double frequency_hz, damping_ratio, amplitude, phase_rad;
+};
+
+double decay_value(const std::vector<TrueMode>& modes, double t) {
+  double v = 0.0;
+  for (const TrueMode& m : modes) {
+    const double wn = 2.0 * kPi * m.frequency_hz;
+    const double wd = wn * std::sqrt(1.0 - m.damping_ratio * m.damping_ratio);
+    v += m.amplitude * std::exp(-m.damping_ratio * wn * t) * std::cos(wd * t + m.phase_rad);
+  }
+  return v;
+}
+
+// A free decay sampled uniformly from t = 0: offset + modes + white noise of standard
+// deviation `noise`, quantised to `lsb` (0: not quantised).
+std::vector<double> decay(const std::vector<TrueMode>& modes, double rate_hz, double duration_s,
+                          double offset, double noise, double lsb, std::mt19937_64& rng) {
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const auto n = static_cast<std::size_t>(rate_hz * duration_s);
+  std::vector<double> x(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    double v = offset + decay_value(modes, static_cast<double>(i) / rate_hz) + noise * gauss(rng);
+    if (lsb > 0.0) v = std::round(v / lsb) * lsb;
+    x[i] = v;
+  }
+  return x;
+}
+
+// Noise standard deviation for an SNR [dB] of a mode of amplitude A: SNR = 10 log10(A²/2σ²).
+double noise_for(double amplitude, double snr_db) {
+  return amplitude / std::sqrt(2.0 * std::pow(10.0, snr_db / 10.0));
+}
+
+// The identified mode closest in frequency to `f` (nullptr if none within 10 %).
+const IdentifiedMode* near(const IdentifyResult& r, double f) {
+  const IdentifiedMode* best = nullptr;
+  for (const IdentifiedMode& m : r.modes) {
+    if (std::abs(m.frequency_hz - f) < 0.1 * f &&
+        (!best || std::abs(m.frequency_hz - f) < std::abs(best->frequency_hz - f)))
+      best = &m;
+  }
+  return best;
+}
+
+std::string message_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+}  // namespace
+
+// Reference: the single-mode bound of NOTES §4 (Yao & Pandit's asymptotic form for
+// A e^{−αn} cos(ωn + φ) in white noise, offset known): var(α̂) ≈ var(ω̂) ≈
+// 2σ² S0 / (A² (S0 S2 − S1²)), S_k = Σ n^k e^{−2αn}, per sample. The exact inverse Fisher
+// information must agree to within the approximation's neglected oscillating terms.
+TEST(IdentifyCrlb, MatchesTheClosedFormOfNotes) {
+  const double rate = 1000.0, f = 10.0, zeta = 0.02, amplitude = 1.0, sigma = 0.05;
+  const std::size_t n = 2000;
+  const double wn = 2.0 * kPi * f;
+  const double alpha = zeta * wn / rate;  // per sample
+  double s0 = 0, s1 = 0, s2 = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double w = std::exp(-2.0 * alpha * static_cast<double>(i));
+    s0 += w;
+    s1 += static_cast<double>(i) * w;
+    s2 += static_cast<double>(i) * static_cast<double>(i) * w;
+  }
+  const double var = 2.0 * sigma * sigma * s0 / (amplitude * amplitude * (s0 * s2 - s1 * s1));
+  const double std_omega_rad_s = std::sqrt(var) * rate;  // ω per sample → rad/s
+  const double std_f = std_omega_rad_s / (2.0 * kPi);
+  const double std_zeta = std::sqrt(var) * rate / wn;  // ζ = α / ω_n
+  const std::vector<IdentifiedMode> truth{{f, zeta, amplitude, 0.3}};
+  const auto bound = cramer_rao_bound(truth, rate, n, sigma, false);
+  ASSERT_EQ(bound.size(), 1u);
+  EXPECT_NEAR(bound[0].frequency_std_hz / std_f, 1.0, 0.02);
+  EXPECT_NEAR(bound[0].damping_std / std_zeta, 1.0, 0.02);
+  // An unknown offset costs a little information, never gains any.
+  const auto with_offset = cramer_rao_bound(truth, rate, n, sigma, true);
+  EXPECT_GE(with_offset[0].frequency_std_hz, bound[0].frequency_std_hz * (1 - 1e-9));
+  EXPECT_GE(with_offset[0].damping_std, bound[0].damping_std * (1 - 1e-9));
+  // Bound scales with σ exactly.
+  const auto doubled = cramer_rao_bound(truth, rate, n, 2.0 * sigma, false);
+  EXPECT_NEAR(doubled[0].frequency_std_hz / bound[0].frequency_std_hz, 2.0, 1e-9);
+}
+
+// The zero-phase FIR maps e^{λt} to H(λ) e^{λt} exactly wherever its support lies inside the
+// record: the reason frequency and damping survive band-limiting untouched.
+TEST(IdentifyFilter, DecimatorPreservesDampedExponentialsExactly) {
+  const double rate = 26667.0;
+  const detail::Decimator d = detail::design_decimator(rate, 166, 12.5);
+  ASSERT_EQ(d.taps.size() % 2, 1u);
+  double sum = 0.0;
+  for (double h : d.taps) sum += h;
+  EXPECT_NEAR(sum, 1.0, 1e-12);  // the offset passes unchanged
+  const std::complex<double> lambda(-1.3, 2.0 * kPi * 9.7);
+  const std::complex<double> c(0.2, -0.05);
+  std::vector<double> x(20000);
+  for (std::size_t i = 0; i < x.size(); ++i)
+    x[i] = (c * std::exp(lambda * (static_cast<double>(i) / rate))).real();
+  const std::vector<double> y = detail::decimate(x, d);
+  const std::complex<double> g = d.gain(lambda);
+  EXPECT_NEAR(std::abs(g), 1.0, 2e-3);  // 9.7 Hz lies in the passband
+  double worst = 0.0;
+  for (std::size_t j = 0; j < y.size(); ++j) {
+    const double t = static_cast<double>(j * d.factor + d.delay()) / rate;
+    worst = std::max(worst, std::abs(y[j] - (c * g * std::exp(lambda * t)).real()));
+  }
+  EXPECT_LT(worst, 1e-12);
+  // The noise correction (frequency domain: the passband density over the decimated
+  // variance, 1 / (D Σh²)) equals the sum of the decimated noise's autocorrelation over all
+  // lags (lag domain: Σ_k Σ_m h_m h_{m+kD} / Σh²), the density near DC of a white process.
+  double lag0 = 0.0, all_lags = 0.0;
+  for (std::size_t m = 0; m < d.taps.size(); ++m) lag0 += d.taps[m] * d.taps[m];
+  for (std::size_t k = 0; k * d.factor < d.taps.size(); ++k) {
+    double r = 0.0;
+    for (std::size_t m = 0; m + k * d.factor < d.taps.size(); ++m)
+      r += d.taps[m] * d.taps[m + k * d.factor];
+    all_lags += k == 0 ? r : 2.0 * r;
+  }
+  EXPECT_NEAR(d.noise_correction(), all_lags / lag0, 1e-3 * all_lags / lag0);
+  EXPECT_GT(d.noise_correction(), 1.0);  // the transition band thins the noise near Nyquist
+  EXPECT_LT(d.noise_correction(), 1.4);
+}
+
+// Acceptance: one mode at 3 kHz and at the paper's 26.667 kHz, SNR 20–40 dB, quantised to
+// 0.488 mg/LSB, with a gravity offset: frequency within 0.3 %, damping within 8 %, and the
+// reported spreads consistent with the errors (within 5 standard deviations).
+TEST(IdentifySynthetic, OneModeAtBothRatesWithQuantisationAndGravity) {
+  std::mt19937_64 rng(test::seed());
+  std::uniform_real_distribution<double> uf(6.0, 25.0), uz(0.01, 0.05), ua(0.05, 0.5),
+      uphase(-kPi, kPi), uoffset(0.5, 1.0);
+  for (double rate : {3000.0, kPaperRate}) {
+    for (double snr : {20.0, 30.0, 40.0}) {
+      for (int trial = 0; trial < 3; ++trial) {
+        const TrueMode m{uf(rng), uz(rng), ua(rng), uphase(rng)};
+        const double duration =
+            std::clamp(3.0 / (m.damping_ratio * 2.0 * kPi * m.frequency_hz), 1.0, 3.0);
+        const auto x =
+            decay({m}, rate, duration, uoffset(rng), noise_for(m.amplitude, snr), kLsb, rng);
+        const IdentifyResult r = identify(x, rate);
+        const std::string what = "rate " + format_number(rate) + " SNR " + format_number(snr) +
+                                 " f " + format_number(m.frequency_hz) + " zeta " +
+                                 format_number(m.damping_ratio) + ", segment " +
+                                 r.segment.to_string() + ", decimation " +
+                                 std::to_string(r.decimation) + ": " + r.message;
+        ASSERT_TRUE(r.ok()) << what;
+        ASSERT_FALSE(r.modes.empty()) << what;
+        const IdentifiedMode& got = r.modes.front();
+        EXPECT_NEAR(got.frequency_hz, m.frequency_hz, 0.003 * m.frequency_hz) << what;
+        EXPECT_NEAR(got.damping_ratio, m.damping_ratio, 0.08 * m.damping_ratio) << what;
+        // The amplitude refers to the start of the segment.
+        const double envelope = m.amplitude * std::exp(-m.damping_ratio * 2.0 * kPi *
+                                                       m.frequency_hz * r.segment.start_s);
+        EXPECT_LT(std::abs(got.amplitude - envelope), 5.0 * got.amplitude_std) << what;
+        EXPECT_NEAR(got.amplitude, envelope, 0.05 * envelope) << what;
+        EXPECT_LT(r.segment.start_s, 0.25 / m.frequency_hz) << what;  // within a quarter cycle
+        EXPECT_LT(std::abs(got.frequency_hz - m.frequency_hz), 5.0 * got.frequency_std_hz) << what;
+        EXPECT_LT(std::abs(got.damping_ratio - m.damping_ratio), 5.0 * got.damping_std) << what;
+        EXPECT_NEAR(r.quantum, kLsb, 1e-12) << what;
+        EXPECT_LT(r.misfit, 1.6) << what;
+        if (rate == kPaperRate) {
+          EXPECT_GT(r.decimation, 50u) << what;
+        }
+      }
+    }
+  }
+}
+
+// Acceptance: both modes of a two-mode decay within 0.5 % / 15 %, found without being told
+// how many there are, and with --modes 2.
+TEST(IdentifySynthetic, TwoModesAtBothRates) {
+  std::mt19937_64 rng(test::seed() + 1);
+  std::uniform_real_distribution<double> uf(6.0, 12.0), uratio(1.8, 3.0), uz(0.01, 0.04),
+      uamp(0.3, 0.8), uphase(-kPi, kPi);
+  for (double rate : {3000.0, kPaperRate}) {
+    for (double snr : {20.0, 30.0, 40.0}) {
+      const double f1 = uf(rng);
+      const std::vector<TrueMode> truth{{f1, uz(rng), 0.3, uphase(rng)},
+                                        {f1 * uratio(rng), uz(rng), 0.3 * uamp(rng), uphase(rng)}};
+      const auto x = decay(truth, rate, 2.0, 0.98, noise_for(0.3, snr), kLsb, rng);
+      for (std::size_t wanted : {0u, 2u}) {
+        IdentifyOptions o;
+        o.modes = wanted;
+        const IdentifyResult r = identify(x, rate, o);
+        ASSERT_TRUE(r.ok()) << r.message;
+        ASSERT_EQ(r.modes.size(), 2u)
+            << "rate " << rate << " SNR " << snr << " truth " << truth[0].frequency_hz << ", "
+            << truth[0].damping_ratio << " / " << truth[1].frequency_hz << ", "
+            << truth[1].damping_ratio << ", " << truth[1].amplitude << "; found "
+            << (r.modes.empty() ? 0.0 : r.modes[0].frequency_hz) << ", decimation " << r.decimation
+            << " " << r.segment.to_string();
+        EXPECT_GE(r.modes[0].amplitude, r.modes[1].amplitude);  // dominant first
+        for (const TrueMode& m : truth) {
+          const IdentifiedMode* got = near(r, m.frequency_hz);
+          ASSERT_NE(got, nullptr) << "no mode near " << m.frequency_hz << " Hz";
+          EXPECT_NEAR(got->frequency_hz, m.frequency_hz, 0.005 * m.frequency_hz);
+          EXPECT_NEAR(got->damping_ratio, m.damping_ratio, 0.15 * m.damping_ratio);
+        }
+      }
+    }
+  }
+}
+
+// The reported standard deviations are what the estimates scatter by, and that scatter is
+// the Cramér–Rao bound (Monte Carlo, 40 records at 20 dB): consistency of the covariance
+// with an independent path (the bound computed from the truth).
+TEST(IdentifySynthetic, SpreadMatchesReportedStdAndTheBound) {
+  std::mt19937_64 rng(test::seed() + 2);
+  const TrueMode m{10.0, 0.02, 1.0, 0.4};
+  const double rate = 1000.0, duration = 1.5, sigma = noise_for(1.0, 20.0);
+  const auto bound = cramer_rao_bound(std::vector<IdentifiedMode>{{10.0, 0.02, 1.0, 0.4}}, rate,
+                                      static_cast<std::size_t>(rate * duration), sigma);
+  double se_f = 0, se_z = 0, sv_f = 0, sv_z = 0;
+  const int trials = 40;
+  for (int k = 0; k < trials; ++k) {
+    const IdentifyResult r = identify(decay({m}, rate, duration, 1.0, sigma, 0.0, rng), rate);
+    ASSERT_TRUE(r.ok());
+    const IdentifiedMode& g = r.modes.front();
+    se_f += std::pow(g.frequency_hz - m.frequency_hz, 2);
+    se_z += std::pow(g.damping_ratio - m.damping_ratio, 2);
+    sv_f += g.frequency_std_hz * g.frequency_std_hz;
+    sv_z += g.damping_std * g.damping_std;
+  }
+  const double rmse_f = std::sqrt(se_f / trials), rmse_z = std::sqrt(se_z / trials);
+  // 40 trials estimate an RMSE to ±11 % (1σ); the bounds allow 3σ.
+  EXPECT_NEAR(rmse_f / bound[0].frequency_std_hz, 1.0, 0.35);
+  EXPECT_NEAR(rmse_z / bound[0].damping_std, 1.0, 0.35);
+  EXPECT_NEAR(std::sqrt(sv_f / trials) / bound[0].frequency_std_hz, 1.0, 0.15);
+  EXPECT_NEAR(std::sqrt(sv_z / trials) / bound[0].damping_std, 1.0, 0.15);
+}
+
+// Consistency between independent paths: the same decay sampled at 26.667 kHz (band-limited
+// and decimated) and at 1 kHz (fitted as is) gives the same mode, and every estimator agrees
+// with the default within what its own spread allows.
+TEST(IdentifySynthetic, DecimatedAndDirectPathsAndAllEstimatorsAgree) {
+  std::mt19937_64 rng(test::seed() + 3);
+  const TrueMode m{9.0, 0.03, 0.3, 1.0};
+  const auto fast = decay({m}, kPaperRate, 1.5, 0.98, noise_for(0.3, 35.0), 0.0, rng);
+  const auto slow = decay({m}, 1000.0, 1.5, 0.98,
+                          noise_for(0.3, 35.0) * std::sqrt(1000.0 / kPaperRate), 0.0, rng);
+  const IdentifyResult a = identify(fast, kPaperRate), b = identify(slow, 1000.0);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_GT(a.decimation, 1u);
+  EXPECT_EQ(b.decimation, 6u);
+  const IdentifiedMode &ma = a.modes.front(), &mb = b.modes.front();
+  const double sf = std::hypot(ma.frequency_std_hz, mb.frequency_std_hz);
+  const double sz = std::hypot(ma.damping_std, mb.damping_std);
+  EXPECT_LT(std::abs(ma.frequency_hz - mb.frequency_hz), 4.0 * sf);
+  EXPECT_LT(std::abs(ma.damping_ratio - mb.damping_ratio), 4.0 * sz);
+  EXPECT_NEAR(ma.amplitude, mb.amplitude, 0.01 * m.amplitude);
+  for (IdentifyMethod method : kAllIdentifyMethods) {
+    IdentifyOptions o;
+    o.method = method;
+    const IdentifyResult r = identify(fast, kPaperRate, o);
+    ASSERT_TRUE(r.ok()) << to_string(method) << ": " << r.message;
+    EXPECT_EQ(r.method, method);
+    const IdentifiedMode& g = r.modes.front();
+    EXPECT_LT(std::abs(g.frequency_hz - m.frequency_hz), 5.0 * g.frequency_std_hz)
+        << to_string(method);
+    EXPECT_LT(std::abs(g.damping_ratio - m.damping_ratio), 5.0 * g.damping_std)
+        << to_string(method);
+    EXPECT_NEAR(g.frequency_hz, m.frequency_hz, 0.01 * m.frequency_hz) << to_string(method);
+  }
+}
+
+// Expected outcomes come back as a status, never as a made-up mode.
+TEST(IdentifyStatus, WhiteNoiseConstantShortAndPersistentRecordsHaveNoMode) {
+  std::mt19937_64 rng(test::seed() + 4);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  for (std::size_t n : {200u, 3000u, 20000u}) {
+    for (int k = 0; k < 3; ++k) {
+      std::vector<double> w(n);
+      for (double& v : w) v = 0.7 + 0.01 * gauss(rng);
+      for (IdentifyMethod method : kAllIdentifyMethods) {
+        IdentifyOptions o;
+        o.method = method;
+        const IdentifyResult r = identify(w, 1000.0, o);
+        EXPECT_EQ(r.status, IdentifyStatus::no_decaying_mode)
+            << to_string(method) << " n " << n << ": " << r.message;
+        EXPECT_TRUE(r.modes.empty());
+        EXPECT_FALSE(r.message.empty());
+      }
+    }
+  }
+  const IdentifyResult constant = identify(std::vector<double>(500, 0.98), 1000.0);
+  EXPECT_EQ(constant.status, IdentifyStatus::no_signal);
+  EXPECT_NE(constant.message.find("constant"), std::string::npos);
+  std::vector<double> one_lsb(500, 0.98);
+  for (std::size_t i = 0; i < one_lsb.size(); i += 3) one_lsb[i] += kLsb;
+  EXPECT_EQ(identify(one_lsb, 1000.0).status, IdentifyStatus::no_signal);
+  // 1.5 cycles of a decay: not enough to identify it.
+  const auto short_decay = decay({{10.0, 0.02, 1.0, 0.0}}, 1000.0, 0.15, 0.0, 0.001, 0.0, rng);
+  const IdentifyResult s = identify(short_decay, 1000.0);
+  EXPECT_EQ(s.status, IdentifyStatus::too_few_cycles) << s.message;
+  EXPECT_TRUE(s.modes.empty());
+  // A persistent sinusoid (a mains line) is no decaying mode; it is listed as persistent.
+  const auto line = decay({{50.0, 0.0, 0.1, 0.0}}, 2000.0, 2.0, 0.0, 0.002, 0.0, rng);
+  const IdentifyResult p = identify(line, 2000.0);
+  EXPECT_EQ(p.status, IdentifyStatus::no_decaying_mode) << p.message;
+  ASSERT_FALSE(p.persistent.empty());
+  EXPECT_NEAR(p.persistent.front().frequency_hz, 50.0, 0.01);
+}
+
+// Saturation: an impact that drives the sensor into its range, then the decay. With the
+// range given, and detected from the flat run without it, the window starts after it.
+TEST(IdentifyRecord, ClippedSamplesAreExcluded) {
+  std::mt19937_64 rng(test::seed() + 5);
+  const double rate = 3000.0, range = 1.5;
+  const TrueMode m{12.0, 0.025, 0.4, 0.0};
+  std::vector<double> x;
+  for (int i = 0; i < 300; ++i) x.push_back(0.98);  // at rest
+  for (int i = 0; i < 30; ++i) x.push_back(range);  // the impact saturates the sensor
+  const auto tail = decay({m}, rate, 1.5, 0.98, 0.004, kLsb, rng);
+  x.insert(x.end(), tail.begin(), tail.end());
+  for (double sensor_range : {range, 0.0}) {
+    IdentifyOptions o;
+    o.sensor_range = sensor_range;
+    const IdentifyResult r = identify(x, rate, o);
+    ASSERT_TRUE(r.ok()) << r.message;
+    EXPECT_EQ(r.clipped_samples, 30u);
+    EXPECT_GE(r.segment.begin, 330u);
+    EXPECT_NEAR(r.modes.front().frequency_hz, 12.0, 0.003 * 12.0);
+    EXPECT_NEAR(r.modes.front().damping_ratio, 0.025, 0.08 * 0.025);
+    EXPECT_NEAR(r.offset, 0.98, 0.002);
+  }
+}
+
+// Non-uniform time stamps: jittered stamps are resampled (high rate) or fitted as they are
+// (low rate) and give the mode as well as uniform ones.
+TEST(IdentifyRecord, NonUniformTimeStamps) {
+  std::mt19937_64 rng(test::seed() + 6);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  std::uniform_real_distribution<double> jitter(-0.3, 0.3);
+  const std::vector<TrueMode> truth{{8.0, 0.02, 0.3, 0.5}};
+  for (double rate : {3000.0, 250.0}) {
+    std::vector<double> t, x;
+    const auto n = static_cast<std::size_t>(rate * 2.0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double ti = (static_cast<double>(i) + jitter(rng)) / rate;
+      t.push_back(ti);
+      x.push_back(0.98 + decay_value(truth, ti) + 0.003 * gauss(rng));
+    }
+    const IdentifyResult r = identify(t, x);
+    ASSERT_TRUE(r.ok()) << r.message;
+    EXPECT_TRUE(r.resampled);
+    EXPECT_NEAR(r.modes.front().frequency_hz, 8.0, 0.003 * 8.0) << rate;
+    EXPECT_NEAR(r.modes.front().damping_ratio, 0.02, 0.08 * 0.02) << rate;
+  }
+}
+
+// A log with joint commands: two moves, each followed by a stop with its own decay; every
+// stop is found where the commanded speed returns to zero and identified on its own.
+TEST(IdentifyStops, EachStopOfALogIsFoundAndIdentified) {
+  std::mt19937_64 rng(test::seed() + 7);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const double rate = 1000.0;
+  std::vector<double> t, q1, q2, acc;
+  // 0–0.5 s move, rest until 2.5 s, 2.5–3 s move, rest until 5 s.
+  const std::vector<TrueMode> first{{9.0, 0.03, 0.2, 0.0}}, second{{14.0, 0.02, 0.15, 1.0}};
+  for (int i = 0; i < 5000; ++i) {
+    const double ti = i / rate;
+    t.push_back(ti);
+    auto ramp = [](double s) { return std::clamp(s, 0.0, 1.0); };
+    q1.push_back(0.5 * ramp(ti / 0.5) - 0.3 * ramp((ti - 2.5) / 0.5));
+    q2.push_back(0.2);  // never moves
+    double a = 0.98 + 0.002 * gauss(rng);
+    if (ti >= 0.5 && ti < 2.5) a += decay_value(first, ti - 0.5);
+    if (ti >= 3.0) a += decay_value(second, ti - 3.0);
+    acc.push_back(a);
+  }
+  const std::vector<std::vector<double>> joints{q1, q2};
+  const auto stops = find_stops(t, joints);
+  ASSERT_EQ(stops.size(), 2u);
+  EXPECT_EQ(stops[0].index, 500u);
+  EXPECT_EQ(stops[0].end_index, 2501u);
+  EXPECT_EQ(stops[1].index, 3000u);
+  EXPECT_EQ(stops[1].end_index, 5000u);
+  const auto results = identify_stops(t, acc, joints);
+  ASSERT_EQ(results.size(), 2u);
+  ASSERT_TRUE(results[0].ok() && results[1].ok());
+  EXPECT_NEAR(results[0].modes.front().frequency_hz, 9.0, 0.003 * 9.0);
+  EXPECT_NEAR(results[1].modes.front().frequency_hz, 14.0, 0.003 * 14.0);
+  EXPECT_GE(results[0].segment.start_s, 0.5);
+  EXPECT_LE(results[0].segment.end_s, 2.5);
+  EXPECT_GE(results[1].segment.start_s, 3.0);
+  // A rest shorter than min_rest_s is no stop.
+  StopOptions strict;
+  strict.min_rest_s = 2.5;
+  EXPECT_TRUE(find_stops(t, joints, strict).empty());
+}
+
+// Three axes: the decay lies along a tilted direction, gravity on z; the principal direction
+// is found and the projection identified.
+TEST(IdentifyAxes, PrincipalDirectionOfThreeAxes) {
+  std::mt19937_64 rng(test::seed() + 8);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const double rate = 2000.0;
+  const double d[3] = {0.6, -0.48, 0.64};  // unit
+  const std::vector<TrueMode> truth{{11.0, 0.02, 0.25, 0.2}};
+  std::vector<double> t;
+  std::vector<std::vector<double>> axes(3);
+  for (int i = 0; i < 4000; ++i) {
+    const double ti = i / rate, v = decay_value(truth, ti);
+    t.push_back(ti);
+    const double offsets[3] = {0.05, -0.1, 0.98};
+    for (int k = 0; k < 3; ++k)
+      axes[k].push_back(std::round((offsets[k] + d[k] * v + 0.003 * gauss(rng)) / kLsb) * kLsb);
+  }
+  const IdentifyResult r = identify_principal(t, axes);
+  ASSERT_TRUE(r.ok()) << r.message;
+  ASSERT_EQ(r.direction.size(), 3u);
+  EXPECT_GT(std::abs(d[0] * r.direction[0] + d[1] * r.direction[1] + d[2] * r.direction[2]), 0.999);
+  EXPECT_NEAR(r.modes.front().frequency_hz, 11.0, 0.003 * 11.0);
+  EXPECT_NEAR(r.modes.front().damping_ratio, 0.02, 0.08 * 0.02);
+  EXPECT_NEAR(r.modes.front().amplitude, 0.25, 0.02);
+  // Per axis: each sees the mode scaled by its direction cosine.
+  for (int k = 0; k < 3; ++k) {
+    const IdentifyResult a = identify(t, axes[k]);
+    ASSERT_TRUE(a.ok());
+    EXPECT_NEAR(a.modes.front().amplitude, 0.25 * std::abs(d[k]), 0.02);
+  }
+}
+
+// Band restriction and mode count: a strong higher mode outside the band is not reported,
+// and --modes 1 keeps only the strongest.
+TEST(IdentifyOptions, BandAndModeCount) {
+  std::mt19937_64 rng(test::seed() + 9);
+  const std::vector<TrueMode> truth{{7.0, 0.02, 0.1, 0.0}, {40.0, 0.01, 0.5, 0.3}};
+  const auto x = decay(truth, 3000.0, 2.0, 0.98, 0.002, kLsb, rng);
+  const IdentifyResult all = identify(x, 3000.0);
+  ASSERT_TRUE(all.ok());
+  ASSERT_EQ(all.modes.size(), 2u);
+  EXPECT_NEAR(all.modes[0].frequency_hz, 40.0, 0.1);  // the larger amplitude first
+  IdentifyOptions band;
+  band.band_hz = Range{2.0, 15.0};
+  const IdentifyResult low = identify(x, 3000.0, band);
+  ASSERT_TRUE(low.ok());
+  ASSERT_EQ(low.modes.size(), 1u);
+  EXPECT_NEAR(low.modes[0].frequency_hz, 7.0, 0.02);
+  IdentifyOptions one;
+  one.modes = 1;
+  const IdentifyResult strongest = identify(x, 3000.0, one);
+  ASSERT_EQ(strongest.modes.size(), 1u);
+  EXPECT_NEAR(strongest.modes[0].frequency_hz, 40.0, 0.1);
+  IdentifyOptions none;
+  none.band_hz = Range{15.0, 30.0};
+  const IdentifyResult empty = identify(x, 3000.0, none);
+  EXPECT_EQ(empty.status, IdentifyStatus::no_decaying_mode);
+  EXPECT_NE(empty.message.find("between 15 and 30 Hz"), std::string::npos) << empty.message;
+}
+
+TEST(IdentifyValues, NamesRoundTripAndValueTypes) {
+  for (IdentifyMethod m : kAllIdentifyMethods) EXPECT_EQ(parse_identify_method(to_string(m)), m);
+  EXPECT_EQ(to_string(IdentifyMethod::automatic), "auto");
+  EXPECT_EQ(to_string(IdentifyStatus::no_decaying_mode), "no-decaying-mode");
+  EXPECT_EQ(message_of([] { (void)parse_identify_method("fft"); }),
+            "unknown identification method 'fft' (known: auto, matrix-pencil, log-decrement, "
+            "two-peak, nls)");
+  const IdentifiedMode m{7.85, 0.01, 0.5, 0.25, 1e-3, 2e-4, 1e-2, 40.0};
+  EXPECT_EQ(m.mode(), (Mode{7.85, 0.01}));
+  EXPECT_EQ(m.to_string(), "IdentifiedMode{7.85, 0.01, 0.5, 0.25, 0.001, 2e-04, 0.01, 40}");
+  const IdentifiedMode overdamped{7.85, 1.5};
+  EXPECT_THROW((void)overdamped.mode(), InvalidArgument);
+  EXPECT_EQ((Segment{0.5, 2.0, 10, 40}).to_string(), "Segment{0.5, 2, 10, 40}");
+  EXPECT_EQ((Stop{3, 0.003, 9, 0.008}).to_string(), "Stop{3, 0.003, 9, 0.008}");
+}
+
+TEST(IdentifyBadInput, EveryEntryPointRejectsMalformedData) {
+  const std::vector<double> t{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17};
+  std::vector<double> x(t.size(), 1.0);
+  x[3] = 2.0;
+  EXPECT_EQ(message_of([&] { identify(std::span(t).first(17), x); }),
+            "signal has 18 samples but the time has 17");
+  auto bad = x;
+  bad[4] = std::nan("");
+  EXPECT_EQ(message_of([&] { identify(t, bad); }),
+            "signal sample 4 is nan; every sample must be finite");
+  EXPECT_THROW(identify(bad, 100.0), InvalidData);
+  auto back = t;
+  back[5] = 4.0;
+  EXPECT_EQ(message_of([&] { identify(back, x); }),
+            "time does not increase at sample 5: 4 s after 4 s");
+  auto inf_t = t;
+  inf_t[2] = INFINITY;
+  EXPECT_THROW(identify(inf_t, x), InvalidData);
+  EXPECT_EQ(message_of([&] { identify(std::span(x).first(8), 100.0); }),
+            "the record has 8 samples; at least 16 are needed");
+  EXPECT_EQ(message_of([&] { identify(x, 0.0); }), "sample rate 0 Hz must be finite and > 0");
+  EXPECT_THROW(identify(x, -1.0), InvalidArgument);
+  const auto with = [&](auto change) {
+    IdentifyOptions o;
+    change(o);
+    return message_of([&] { identify(t, x, o); });
+  };
+  EXPECT_EQ(with([](IdentifyOptions& o) { o.modes = 33; }),
+            "number of modes 33 must be in [0, 32]");
+  EXPECT_EQ(with([](IdentifyOptions& o) {
+              o.band_hz = Range{5, 2};
+            }),
+            "identification band 5:2 Hz must satisfy 0 <= LO < HI, finite");
+  EXPECT_EQ(with([](IdentifyOptions& o) {
+              o.band_hz = Range{-1, 2};
+            }),
+            "identification band -1:2 Hz must satisfy 0 <= LO < HI, finite");
+  EXPECT_EQ(with([](IdentifyOptions& o) { o.start_s = 3.0, o.end_s = 2.0; }),
+            "window end 2 s must come after its start 3 s");
+  EXPECT_EQ(with([](IdentifyOptions& o) { o.start_s = NAN; }), "window start nan s must be finite");
+  EXPECT_EQ(with([](IdentifyOptions& o) { o.start_s = 50.0; }),
+            "the window 50 .. 17 s holds no samples of the record (0 .. 17 s)");
+  EXPECT_EQ(with([](IdentifyOptions& o) { o.sensor_range = -1; }),
+            "sensor range -1 must be finite and >= 0 (0 = detect)");
+  EXPECT_EQ(with([](IdentifyOptions& o) { o.quantum = INFINITY; }),
+            "quantisation step inf must be finite and >= 0 (0 = detect)");
+  EXPECT_EQ(with([](IdentifyOptions& o) { o.samples_per_cycle = 4; }),
+            "samples per cycle 4 must be in [8, 40]");
+  EXPECT_EQ(with([](IdentifyOptions& o) { o.noise_floor_ratio = 0; }),
+            "noise floor ratio 0 must be in (0, 100]");
+  // Stops, axes, bound.
+  const std::vector<std::vector<double>> joints{std::vector<double>(t.size(), 0.0)};
+  const std::vector<std::vector<double>> short_joint{std::vector<double>(3, 0.0)};
+  EXPECT_EQ(message_of([&] { find_stops(t, short_joint); }),
+            "joint 0 command has 3 samples but the time has 18");
+  EXPECT_THROW(find_stops(t, std::vector<std::vector<double>>{}), InvalidData);
+  EXPECT_THROW(find_stops(back, joints), InvalidData);
+  StopOptions so;
+  so.speed_threshold_rad_s = 0.0;
+  EXPECT_EQ(message_of([&] { find_stops(t, joints, so); }),
+            "stop speed threshold 0 rad/s must be finite and > 0");
+  so = {};
+  so.min_rest_s = -1.0;
+  EXPECT_THROW(find_stops(t, joints, so), InvalidArgument);
+  EXPECT_THROW(identify_stops(t, std::span(x).first(5), joints), InvalidData);
+  EXPECT_TRUE(find_stops(t, joints).empty());  // never moves: no stop
+  const std::vector<std::vector<double>> axes{x, std::vector<double>(5, 0.0)};
+  EXPECT_THROW(identify_principal(t, axes), InvalidData);
+  EXPECT_THROW(identify_principal(t, std::vector<std::vector<double>>{}), InvalidData);
+  EXPECT_EQ(message_of([&] { principal_direction(axes, 0, 3); }),
+            "axis 1 has 5 samples, axis 0 has 18");
+  EXPECT_THROW(principal_direction(std::vector<std::vector<double>>{x}, 4, 4), InvalidData);
+  const std::vector<IdentifiedMode> one{{10.0, 0.02, 1.0, 0.0}};
+  EXPECT_EQ(message_of([&] { cramer_rao_bound(one, 1000.0, 100, 0.0); }),
+            "noise standard deviation 0 must be finite and > 0");
+  EXPECT_THROW(cramer_rao_bound(one, -5.0, 100, 0.1), InvalidArgument);
+  EXPECT_THROW(cramer_rao_bound(std::vector<IdentifiedMode>{}, 1000.0, 100, 0.1), InvalidArgument);
+  EXPECT_THROW(
+      cramer_rao_bound(std::vector<IdentifiedMode>{{10.0, 1.2, 1.0, 0.0}}, 1000.0, 100, 0.1),
+      InvalidArgument);
+  EXPECT_THROW(
+      cramer_rao_bound(std::vector<IdentifiedMode>{{10.0, 0.02, 0.0, 0.0}}, 1000.0, 100, 0.1),
+      InvalidArgument);
+  EXPECT_EQ(message_of([&] { cramer_rao_bound(one, 1000.0, 5, 0.1); }),
+            "5 samples are too few for 1 modes");
+}
+
+// The measured cantilever decays (../shared/data/free-decay, see its README): what settle
+// finds for the first bending mode, its stability across the two accelerometers and against
+// a shorter window. The beams' frequency rises and their damping falls as the amplitude
+// decays (docs/identification.md), so the shorter window, dominated by larger amplitudes,
+// sits slightly lower in frequency: the check allows that drift, not more.
+TEST(IdentifyMeasured, CantileverBeamsAreStableAcrossChannelsAndWindows) {
+  const std::filesystem::path dir = std::filesystem::path(SETTLE_SHARED_DATA_DIR) / "free-decay";
+  if (!std::filesystem::exists(dir / "cantilever_steel_2048hz.csv"))
+    GTEST_SKIP() << "measured data not present in " << dir;
+  struct Beam {
+    const char* file;
+    double f_lo, f_hi;
+  };
+  for (const Beam& beam : {Beam{"cantilever_steel_2048hz.csv", 7.7, 8.0},
+                           Beam{"cantilever_aluminium_2048hz.csv", 6.7, 7.0}}) {
+    const CsvTable table = read_csv(dir / beam.file);
+    IdentifiedMode found[2][2];  // [channel][full, first 5 s]
+    for (int ch = 0; ch < 2; ++ch) {
+      for (int w = 0; w < 2; ++w) {
+        IdentifyOptions o;
+        o.band_hz = Range{2.0, 15.0};
+        if (w == 1) o.end_s = 5.0;
+        const IdentifyResult r =
+            identify(table.column("time_s"), table.column(ch == 0 ? "acc_1" : "acc_2"), o);
+        ASSERT_TRUE(r.ok()) << beam.file << ": " << r.message;
+        EXPECT_EQ(r.clipped_samples, ch == 0 ? 1u : 0u) << beam.file;  // the release (README)
+        found[ch][w] = r.modes.front();
+        const IdentifiedMode& m = found[ch][w];
+        std::cout << beam.file << " acc_" << ch + 1 << (w ? " first 5 s" : " full    ")
+                  << ": f = " << m.frequency_hz << " ± " << m.frequency_std_hz
+                  << " Hz, zeta = " << m.damping_ratio << " ± " << m.damping_std << ", segment "
+                  << r.segment.start_s << " .. " << r.segment.end_s << " s, misfit " << r.misfit
+                  << '\n';
+        EXPECT_GT(m.frequency_hz, beam.f_lo);
+        EXPECT_LT(m.frequency_hz, beam.f_hi);
+        EXPECT_GT(m.damping_ratio, 0.004);
+        EXPECT_LT(m.damping_ratio, 0.015);
+      }
+    }
+    for (int w = 0; w < 2; ++w) {  // the two accelerometers see the same beam
+      EXPECT_NEAR(found[0][w].frequency_hz / found[1][w].frequency_hz, 1.0, 0.002) << beam.file;
+      EXPECT_NEAR(found[0][w].damping_ratio / found[1][w].damping_ratio, 1.0, 0.15) << beam.file;
+    }
+    for (int ch = 0; ch < 2; ++ch) {  // a shorter window: the same mode, up to the drift
+      EXPECT_NEAR(found[ch][1].frequency_hz / found[ch][0].frequency_hz, 1.0, 0.004) << beam.file;
+      EXPECT_NEAR(found[ch][1].damping_ratio / found[ch][0].damping_ratio, 1.0, 0.2) << beam.file;
+    }
+  }
+}
