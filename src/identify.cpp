@@ -822,8 +822,11 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
       const double floor = component_floor(c, floor_std, fit_duration, grid.rate_hz);
       visible_s = std::min(visible_s, std::log(std::max(c.amplitude() / floor, 1.0)) / c.sigma);
     }
-    if (c.omega / (2.0 * kPi) * visible_s < 2.0) {
-      outcome.too_few_cycles = true;
+    const double cycles = c.omega / (2.0 * kPi) * visible_s;
+    if (cycles < 2.0) {
+      // Under one cycle it is a transient, not an oscillation (noise fitted at the start of
+      // the window, an impact): it says nothing about modes.
+      if (cycles >= 1.0) outcome.too_few_cycles = true;
       continue;
     }
     const bool decaying = m.damping_ratio > 0.0 && m.damping_ratio > 2.0 * m.damping_std;

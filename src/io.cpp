@@ -195,4 +195,50 @@ Shaper shaper_from_json(std::string_view text, std::string_view source) {
   }
 }
 
+namespace {
+
+// JSON has no inf or nan: an unknown spread is null.
+nlohmann::ordered_json number_or_null(double v) {
+  return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr);
+}
+
+nlohmann::ordered_json mode_json(const IdentifiedMode& m) {
+  return {{"frequency_hz", m.frequency_hz},
+          {"damping_ratio", m.damping_ratio},
+          {"amplitude", m.amplitude},
+          {"frequency_std_hz", number_or_null(m.frequency_std_hz)},
+          {"damping_std", number_or_null(m.damping_std)},
+          {"phase_rad", m.phase_rad},
+          {"amplitude_std", number_or_null(m.amplitude_std)},
+          {"snr_db", number_or_null(m.snr_db)}};
+}
+
+}  // namespace
+
+std::string identify_result_to_json(const IdentifyResult& r, int indent) {
+  nlohmann::ordered_json j;
+  j["method"] = std::string(to_string(r.method));
+  j["segment"] = {{"start_s", r.segment.start_s}, {"end_s", r.segment.end_s}};
+  j["modes"] = nlohmann::ordered_json::array();
+  for (const IdentifiedMode& m : r.modes) j["modes"].push_back(mode_json(m));
+  j["status"] = std::string(to_string(r.status));
+  j["message"] = r.message;
+  j["persistent"] = nlohmann::ordered_json::array();
+  for (const IdentifiedMode& m : r.persistent) j["persistent"].push_back(mode_json(m));
+  j["offset"] = r.offset;
+  j["noise_std"] = r.noise_std;
+  j["r_squared"] = r.r_squared;
+  j["misfit"] = r.misfit;
+  j["sample_rate_hz"] = r.sample_rate_hz;
+  j["fit_sample_rate_hz"] = r.fit_sample_rate_hz;
+  j["decimation"] = r.decimation;
+  j["fit_samples"] = r.fit_samples;
+  j["model_order"] = r.model_order;
+  j["clipped_samples"] = r.clipped_samples;
+  j["quantum"] = r.quantum;
+  j["resampled"] = r.resampled;
+  if (!r.direction.empty()) j["direction"] = r.direction;
+  return j.dump(indent);
+}
+
 }  // namespace settle

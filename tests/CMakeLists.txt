@@ -18,3 +18,4 @@ gtest_discover_tests(settle_tests DISCOVERY_TIMEOUT 60)
 
 # The command-line contract, exercised through the real executable.
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh $<TARGET_FILE:settle_cli>)
+add_test(NAME cli_identify COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_identify.sh $<TARGET_FILE:settle_cli>)

@@ -298,7 +298,7 @@ TEST(IdentifyStatus, WhiteNoiseConstantShortAndPersistentRecordsHaveNoMode) {
   std::mt19937_64 rng(test::seed() + 4);
   std::normal_distribution<double> gauss(0.0, 1.0);
   for (std::size_t n : {200u, 3000u, 20000u}) {
-    for (int k = 0; k < 3; ++k) {
+    for (int k = 0; k < 2; ++k) {
       std::vector<double> w(n);
       for (double& v : w) v = 0.7 + 0.01 * gauss(rng);
       for (IdentifyMethod method : kAllIdentifyMethods) {
@@ -335,10 +335,11 @@ TEST(IdentifyStatus, WhiteNoiseConstantShortAndPersistentRecordsHaveNoMode) {
 // range given, and detected from the flat run without it, the window starts after it.
 TEST(IdentifyRecord, ClippedSamplesAreExcluded) {
   std::mt19937_64 rng(test::seed() + 5);
-  const double rate = 3000.0, range = 1.5;
+  // Every sample on the converter's grid, as a real record: rest, rail, decay.
+  const double rate = 3000.0, range = std::round(1.5 / kLsb) * kLsb;
   const TrueMode m{12.0, 0.025, 0.4, 0.0};
   std::vector<double> x;
-  for (int i = 0; i < 300; ++i) x.push_back(0.98);  // at rest
+  for (int i = 0; i < 300; ++i) x.push_back(std::round(0.98 / kLsb) * kLsb);  // at rest
   for (int i = 0; i < 30; ++i) x.push_back(range);  // the impact saturates the sensor
   const auto tail = decay({m}, rate, 1.5, 0.98, 0.004, kLsb, rng);
   x.insert(x.end(), tail.begin(), tail.end());

@@ -104,6 +104,11 @@ DesignRequest to_design_request(const ShaperOptions& o) {
   return request;
 }
 
+Range parse_band(const std::string& text, const std::string& what) {
+  const auto [lo, hi] = parse_pair(text, what, false);
+  return {lo, hi};
+}
+
 void write_output(const std::string& path, const std::string& content) {
   if (path.empty() || path == "-") {
     std::cout << content;

@@ -45,6 +45,10 @@ DesignRequest to_design_request(const ShaperOptions& options);
 using Register = std::function<void(CLI::App&)>;
 void register_design(CLI::App& app);
 void register_sensitivity(CLI::App& app);
+void register_identify(CLI::App& app);
+
+/// Parses a band "LO:HI" [Hz] given to option `what`; throws InvalidArgument if malformed.
+Range parse_band(const std::string& text, const std::string& what);
 
 /// Writes text to a file atomically or, for "-" or empty, to stdout.
 void write_output(const std::string& path, const std::string& content);

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   register_design(app);
   register_sensitivity(app);
+  register_identify(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -9,6 +9,7 @@
 #include <string_view>
 #include <vector>
 
+#include "settle/identify.hpp"
 #include "settle/shaper.hpp"
 
 namespace settle {
@@ -57,5 +58,15 @@ std::string shaper_to_json(const Shaper& shaper, int indent = 2);
 
 /// Parses shaper_to_json()'s output back; throws InvalidData on a malformed document.
 Shaper shaper_from_json(std::string_view text, std::string_view source);
+
+/// The JSON form of an identification, DESIGN.md's contract: {"method", "segment":
+/// {"start_s", "end_s"}, "modes": [{"frequency_hz", "damping_ratio", "amplitude",
+/// "frequency_std_hz", "damping_std"}]} (modes dominant first) plus "status", "message",
+/// each mode's "phase_rad", "amplitude_std", "snr_db", the fit's quality ("noise_std",
+/// "r_squared", "misfit"), the pre-processing ("sample_rate_hz", "fit_sample_rate_hz",
+/// "decimation", "fit_samples", "model_order", "clipped_samples", "quantum", "resampled",
+/// "offset"), "persistent" oscillations and, for several axes, "direction". Non-finite
+/// numbers are written as null. Indented by `indent` spaces (−1: compact).
+std::string identify_result_to_json(const IdentifyResult& result, int indent = 2);
 
 }  // namespace settle

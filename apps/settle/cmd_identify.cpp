@@ -1,0 +1,195 @@
+// settle identify: the modes of the free decay in an accelerometer record.
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <sstream>
+
+#include "cli.hpp"
+#include "settle/error.hpp"
+#include "settle/identify.hpp"
+#include "settle/io.hpp"
+
+namespace settle::cli {
+namespace {
+
+struct IdentifyArgs {
+  std::string file;
+  std::string signal;
+  std::string time;
+  std::optional<double> sample_rate_hz;
+  std::string method = "auto";
+  std::size_t modes = 0;
+  std::string band_hz;
+  std::optional<double> start_s;
+  std::optional<double> end_s;
+  double sensor_range = 0.0;
+  double lsb = 0.0;
+  std::vector<std::string> joints;
+  std::size_t stop = 0;
+  Format format = Format::text;
+};
+
+std::vector<std::string> split_names(const std::string& text) {
+  std::vector<std::string> names;
+  std::stringstream in(text);
+  std::string name;
+  while (std::getline(in, name, ',')) names.push_back(name);
+  return names;
+}
+
+std::string fixed(double value, int digits) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, "%.*f", digits, value);
+  return buffer;
+}
+
+std::string general(double value) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, "%.4g", value);
+  return buffer;
+}
+
+std::string identify_text(const IdentifyResult& r) {
+  std::string out = "method    " + std::string(to_string(r.method)) + "\n";
+  out += "segment   " + fixed(r.segment.start_s, 4) + " .. " + fixed(r.segment.end_s, 4) + " s (" +
+         std::to_string(r.segment.end - r.segment.begin) + " samples at " +
+         general(r.sample_rate_hz) + " Hz" + (r.resampled ? ", resampled" : "") + "; fitted " +
+         std::to_string(r.fit_samples) + " at " + general(r.fit_sample_rate_hz) + " Hz" +
+         (r.decimation > 1 ? ", decimated by " + std::to_string(r.decimation) : "") + ")\n";
+  out += "offset    " + general(r.offset) + " (removed)";
+  if (r.clipped_samples > 0)
+    out += "; " + std::to_string(r.clipped_samples) + " clipped samples excluded";
+  if (r.quantum > 0.0) out += "; quantised in steps of " + general(r.quantum);
+  out += "\n";
+  if (!r.direction.empty()) {
+    out += "direction";
+    for (double d : r.direction) out += " " + fixed(d, 4);
+    out += " (axes projected on the direction of largest motion)\n";
+  }
+  out += "fit       noise " + general(r.noise_std) + " per sample, R² " + fixed(r.r_squared, 5) +
+         ", residual/noise floor " + fixed(r.misfit, 2) + ", " + std::to_string(r.model_order) +
+         " model order\n\n";
+  out += "  #   frequency [Hz]            damping ratio              amplitude   SNR [dB]\n";
+  for (std::size_t i = 0; i < r.modes.size(); ++i) {
+    const IdentifiedMode& m = r.modes[i];
+    char line[200];
+    std::snprintf(line, sizeof line, "%3zu  %10.5f ± %-10.2g  %9.6f ± %-10.2g  %10.4g  %8.1f\n", i,
+                  m.frequency_hz, m.frequency_std_hz, m.damping_ratio, m.damping_std, m.amplitude,
+                  m.snr_db);
+    out += line;
+  }
+  for (const IdentifiedMode& m : r.persistent)
+    out += "     (persistent, not decaying: " + fixed(m.frequency_hz, 4) + " Hz, amplitude " +
+           general(m.amplitude) + ")\n";
+  if (!r.message.empty()) out += "\nnote: " + r.message + "\n";
+  return out;
+}
+
+}  // namespace
+
+void register_identify(CLI::App& app) {
+  auto args = std::make_shared<IdentifyArgs>();
+  auto* cmd = app.add_subcommand(
+      "identify",
+      "Identify the modes (frequency, damping, amplitude and their spreads) of the free decay "
+      "in an accelerometer record (CSV)");
+  cmd->add_option("file", args->file, "CSV file with a header row")->required();
+  cmd->add_option("--signal", args->signal,
+                  "Acceleration column (default: the first column that is not the time); "
+                  "A,B,C for several axes, projected on the direction of largest motion");
+  cmd->add_option("--time", args->time,
+                  "Time column [s], strictly increasing, uniform or not (default: time_s)");
+  cmd->add_option("--sample-rate-hz", args->sample_rate_hz,
+                  "Sample rate [Hz] of a uniformly sampled file without a time column");
+  std::string methods;
+  for (IdentifyMethod m : kAllIdentifyMethods)
+    methods += (methods.empty() ? "" : ", ") + std::string(to_string(m));
+  cmd->add_option("--method", args->method, "Estimator: " + methods)->capture_default_str();
+  cmd->add_option("--modes", args->modes,
+                  "Number of modes wanted, the strongest (0: every significant one)")
+      ->capture_default_str();
+  cmd->add_option("--band-hz", args->band_hz, "Only modes in the band LO:HI [Hz]");
+  cmd->add_option("--start-s", args->start_s, "The decay window starts no earlier than this [s]");
+  cmd->add_option("--end-s", args->end_s, "The decay window ends no later than this [s]");
+  cmd->add_option("--sensor-range", args->sensor_range,
+                  "Sensor range in signal units (samples at or beyond it are clipped); "
+                  "0 detects clipping from the samples")
+      ->capture_default_str();
+  cmd->add_option("--lsb", args->lsb,
+                  "Quantisation step in signal units (e.g. 0.000488 for 0.488 mg/LSB in g); "
+                  "0 detects it")
+      ->capture_default_str();
+  cmd->add_option("--joint", args->joints,
+                  "Joint command column [rad], repeated: identify the decay after each stop");
+  cmd->add_option("--stop", args->stop, "With --joint: which stop to report, from 0")
+      ->capture_default_str();
+  add_format_option(*cmd, args->format);
+  cmd->callback([args] {
+    IdentifyOptions options;
+    options.method = parse_identify_method(args->method);
+    options.modes = args->modes;
+    if (!args->band_hz.empty()) options.band_hz = parse_band(args->band_hz, "--band-hz");
+    options.start_s = args->start_s;
+    options.end_s = args->end_s;
+    options.sensor_range = args->sensor_range;
+    options.quantum = args->lsb;
+    options.validate();
+    if (!args->time.empty() && args->sample_rate_hz)
+      throw InvalidArgument("give either --time or --sample-rate-hz, not both");
+    if (args->sample_rate_hz &&
+        !(*args->sample_rate_hz > 0.0 && std::isfinite(*args->sample_rate_hz)))
+      throw InvalidArgument("--sample-rate-hz " + format_number(*args->sample_rate_hz) +
+                            " must be finite and > 0");
+
+    const CsvTable table = read_csv(args->file);
+    const bool uniform = args->sample_rate_hz.has_value();
+    const std::string time_name = args->time.empty() ? "time_s" : args->time;
+    std::vector<double> time;
+    if (uniform) {
+      for (std::size_t i = 0; i < table.rows(); ++i)
+        time.push_back(static_cast<double>(i) / *args->sample_rate_hz);
+    } else {
+      time = table.column(time_name);
+    }
+    std::vector<std::string> signals = split_names(args->signal);
+    if (signals.empty()) {
+      for (const std::string& c : table.columns) {
+        if (c != time_name || uniform) {
+          signals.push_back(c);
+          break;
+        }
+      }
+      if (signals.empty())
+        throw InvalidData(table.source + ": no column to identify besides '" + time_name + "'");
+    }
+    IdentifyResult result;
+    if (!args->joints.empty()) {
+      if (signals.size() != 1)
+        throw InvalidArgument("--joint takes a single --signal column, not " +
+                              std::to_string(signals.size()));
+      std::vector<std::vector<double>> joints;
+      for (const std::string& j : args->joints) joints.push_back(table.column(j));
+      const auto stops = find_stops(time, joints);
+      if (stops.empty())
+        throw NoResult(table.source + ": the joint commands never come to a stop after a move");
+      if (args->stop >= stops.size())
+        throw InvalidArgument("--stop " + std::to_string(args->stop) + ": the log has " +
+                              std::to_string(stops.size()) + " stops (0 .. " +
+                              std::to_string(stops.size() - 1) + ")");
+      const auto results = identify_stops(time, table.column(signals.front()), joints, options);
+      result = results.at(args->stop);
+    } else if (signals.size() == 1) {
+      result = identify(time, table.column(signals.front()), options);
+    } else {
+      std::vector<std::vector<double>> axes;
+      for (const std::string& s : signals) axes.push_back(table.column(s));
+      result = identify_principal(time, axes, options);
+    }
+    if (!result.ok()) throw NoResult(table.source + ": " + result.message);
+    write_output("", args->format == Format::json ? identify_result_to_json(result) + "\n"
+                                                  : identify_text(result));
+  });
+}
+
+}  // namespace settle::cli
