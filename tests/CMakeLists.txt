@@ -10,6 +10,7 @@ add_executable(settle_tests
   test_pose_model.cpp
   test_trajectory.cpp
   test_trajectory_io.cpp
+  test_identify.cpp
 )
 target_link_libraries(settle_tests PRIVATE settle::core settle::io nlohmann_json::nlohmann_json
                                            GTest::gtest_main)
@@ -42,3 +43,4 @@ gtest_discover_tests(settle_streaming_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_shape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_shape.sh $<TARGET_FILE:settle_cli>)
 add_test(NAME cli_demo COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_demo.sh $<TARGET_FILE:settle_cli>)
 add_test(NAME cli_calibrate COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_calibrate.sh $<TARGET_FILE:settle_cli>)
+add_test(NAME cli_identify COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_identify.sh $<TARGET_FILE:settle_cli>)

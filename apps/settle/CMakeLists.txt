@@ -12,6 +12,7 @@ add_executable(settle_cli
   trajectory_output.cpp
   cmd_evaluate.cpp cmd_demo.cpp
   cmd_calibrate.cpp
+  cmd_identify.cpp
 )
 set_target_properties(settle_cli PROPERTIES OUTPUT_NAME settle RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_link_libraries(settle_cli PRIVATE settle::core settle::io settle::twin nlohmann_json::nlohmann_json CLI11::CLI11)

@@ -54,6 +54,10 @@ void register_trajectory(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_demo(CLI::App& app);
 void register_calibrate(CLI::App& app);
+void register_identify(CLI::App& app);
+
+/// Parses a band "LO:HI" [Hz] given to option `what`; throws InvalidArgument if malformed.
+Range parse_band(const std::string& text, const std::string& what);
 
 /// Writes text to a file atomically or, for "-" or empty, to stdout.
 void write_output(const std::string& path, const std::string& content);

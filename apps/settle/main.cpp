@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   register_evaluate(app);
   register_demo(app);
   register_calibrate(app);
+  register_identify(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

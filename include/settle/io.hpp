@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "settle/pose_model.hpp"
+#include "settle/identify.hpp"
 #include "settle/shaper.hpp"
 
 namespace settle {
@@ -124,5 +125,14 @@ std::string mode_prediction_to_json(const ModePrediction& prediction, int indent
 std::string pose_model_summary_to_json(const PoseModel& model,
                                        const std::optional<CrossValidationSummary>& cv,
                                        int indent = 2);
+/// The JSON form of an identification, DESIGN.md's contract: {"method", "segment":
+/// {"start_s", "end_s"}, "modes": [{"frequency_hz", "damping_ratio", "amplitude",
+/// "frequency_std_hz", "damping_std"}]} (modes dominant first) plus "status", "message",
+/// each mode's "phase_rad", "amplitude_std", "snr_db", the fit's quality ("noise_std",
+/// "r_squared", "misfit"), the pre-processing ("sample_rate_hz", "fit_sample_rate_hz",
+/// "decimation", "fit_samples", "model_order", "clipped_samples", "quantum", "resampled",
+/// "offset"), "persistent" oscillations and, for several axes, "direction". Non-finite
+/// numbers are written as null. Indented by `indent` spaces (−1: compact).
+std::string identify_result_to_json(const IdentifyResult& result, int indent = 2);
 
 }  // namespace settle
