@@ -113,7 +113,9 @@ double median_interval(const TimeAxis& t, std::size_t begin, std::size_t end) {
 // Quantisation step of the samples: the smallest non-zero step between neighbours, or an
 // integer fraction of it, when every value is an integer multiple of it from the first
 // (within 1 %); 0 when the values are not quantised.
-double detect_quantum(std::span<const double> x) {
+double detect_quantum(std::span<const double> record) {
+  // The converter's step shows in any stretch of the record: 8192 samples are plenty.
+  const std::span<const double> x = record.first(std::min<std::size_t>(record.size(), 8192));
   double step = std::numeric_limits<double>::infinity();
   double scale = 0.0;
   for (std::size_t i = 0; i + 1 < x.size(); ++i) {
@@ -158,6 +160,10 @@ std::vector<std::size_t> clipped_samples(std::span<const double> x, double senso
   const double steep = 0.05 * std::max(*hi - mid, mid - *lo);
   const std::size_t min_run = quantum > 0.0 ? 3 : 2;
   for (std::size_t i = 0; i < x.size();) {
+    if (x[i] != *lo && x[i] != *hi) {
+      ++i;
+      continue;
+    }
     std::size_t j = i;
     while (j + 1 < x.size() && x[j + 1] == x[i]) ++j;
     const std::size_t run = j - i + 1;
@@ -173,16 +179,17 @@ std::vector<std::size_t> clipped_samples(std::span<const double> x, double senso
   // band-limited signal cannot do that, nor can Gaussian noise; a converter hitting its rail
   // during an impact does (the measured cantilever releases show exactly this).
   if (out.empty() && x.size() >= 3) {
-    std::vector<double> deviation(x.size());
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < x.size(); ++i) {
-      deviation[i] = std::abs(x[i] - mid);
-      if (deviation[i] > deviation[k]) k = i;
-    }
-    const double dev = deviation[k];
-    const double robust_std = 1.4826 * sampled_median(deviation);
-    const bool left = k == 0 || deviation[k - 1] < 0.5 * dev;
-    const bool right = k + 1 == x.size() || deviation[k + 1] < 0.5 * dev;
+    const std::size_t k = std::abs(*hi - mid) >= std::abs(*lo - mid)
+                              ? static_cast<std::size_t>(hi - x.begin())
+                              : static_cast<std::size_t>(lo - x.begin());
+    const double dev = std::abs(x[k] - mid);
+    const std::size_t count = std::min<std::size_t>(x.size(), 4097);
+    std::vector<double> spread(count);
+    for (std::size_t i = 0; i < count; ++i)
+      spread[i] = std::abs(x[count > 1 ? i * (x.size() - 1) / (count - 1) : 0] - mid);
+    const double robust_std = 1.4826 * median_of(std::move(spread));
+    const bool left = k == 0 || std::abs(x[k - 1] - mid) < 0.5 * dev;
+    const bool right = k + 1 == x.size() || std::abs(x[k + 1] - mid) < 0.5 * dev;
     if (left && right && dev > 8.0 * robust_std) out.push_back(k);
   }
   return out;
@@ -587,10 +594,10 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   const double record_s = static_cast<double>(u0.size() - 1) / rate;
   const double fmin = options.band_hz ? options.band_hz->low : 0.0;
   double f_high = 0.0;
+  const auto peaks = detail::spectral_peaks(u0, rate, 1.5 / record_s, 0.45 * rate);
   if (options.band_hz) {
     f_high = std::min(options.band_hz->high, 0.45 * rate);
   } else {
-    const auto peaks = detail::spectral_peaks(u0, rate, 1.5 / record_s, 0.45 * rate);
     for (std::size_t i = 0; i < peaks.size(); ++i) {
       const bool wanted =
           options.modes > 0 ? i < options.modes : peaks[i].relative_amplitude >= 0.03;
@@ -601,10 +608,11 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   const double passband = std::min(1.25 * f_high, 0.45 * rate);
   const double f_report_hi = options.band_hz ? options.band_hz->high : passband;
   double f_dominant = 0.0;  // the strongest spectral peak in the band, for the envelope
-  for (const auto& p : detail::spectral_peaks(u0, rate, std::max(fmin, 1.5 / record_s),
-                                              std::min(f_report_hi, 0.45 * rate))) {
-    f_dominant = p.frequency_hz;
-    break;
+  for (const auto& p : peaks) {
+    if (p.frequency_hz >= fmin && p.frequency_hz <= f_report_hi) {
+      f_dominant = p.frequency_hz;
+      break;
+    }
   }
   auto factor = static_cast<std::size_t>(std::floor(rate / (options.samples_per_cycle * f_high)));
   auto design = [&] {
@@ -710,7 +718,10 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
       case IdentifyMethod::automatic:
       case IdentifyMethod::matrix_pencil:
         if (pass == 0 || options.method == IdentifyMethod::matrix_pencil) {
-          seeds = detail::matrix_pencil(grid.y, grid.rate_hz, 2 * options.modes, order);
+          // Seeding the nonlinear fit needs no more than a pencil of 64 (the eigenproblem
+          // grows as L³); the Matrix Pencil on its own keeps Hua and Sarkar's N/3.
+          seeds = detail::matrix_pencil(grid.y, grid.rate_hz, 2 * options.modes, order,
+                                        options.method == IdentifyMethod::automatic ? 64 : 160);
           if (seeds.empty() && options.method == IdentifyMethod::automatic) {
             seeds = detail::periodogram_seeds(grid.y, grid.rate_hz,
                                               std::max<std::size_t>(options.modes, 8), 0.0,

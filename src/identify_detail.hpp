@@ -65,12 +65,13 @@ Eigen::MatrixXd model_covariance(const Samples& s, double offset,
                                  bool with_offset = true);
 
 // Matrix Pencil (Hua & Sarkar 1990) on uniform samples: Hankel matrix of pencil parameter
-// L = min(N/3, 160), order from the singular values (those above the white-noise bulk edge,
-// estimated from the median singular value), at least `min_order`. Returns the oscillatory
-// poles (one per conjugate pair, 0 < ω < π rate) as components with zero amplitudes, and the
-// order chosen.
+// L = min(N/3, max_pencil), order from the singular values (those above the white-noise bulk
+// edge, estimated from the median singular value), at least `min_order`. Returns the
+// oscillatory poles (one per conjugate pair, 0 < ω < π rate) as components with zero
+// amplitudes, and the order chosen.
 std::vector<Component> matrix_pencil(std::span<const double> y, double rate_hz,
-                                     std::size_t min_order, std::size_t& order);
+                                     std::size_t min_order, std::size_t& order,
+                                     std::size_t max_pencil = 160);
 
 // Levenberg–Marquardt over θ from the seed; the covariance is left empty (the caller scales
 // it). Converged when no step lowers the RSS or a step lowers it by less than 1e-4 of the

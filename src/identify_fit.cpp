@@ -291,7 +291,8 @@ MatrixXd model_covariance(const Samples& s, double offset, const std::vector<Com
 }
 
 std::vector<Component> matrix_pencil(std::span<const double> y, double rate_hz,
-                                     std::size_t min_order, std::size_t& order) {
+                                     std::size_t min_order, std::size_t& order,
+                                     std::size_t max_pencil) {
   order = 0;
   const std::size_t n = y.size();
   std::vector<Component> out;
@@ -299,7 +300,8 @@ std::vector<Component> matrix_pencil(std::span<const double> y, double rate_hz,
   const double mean = mean_of(y);
   // Pencil parameter L between N/3 and N/2 is best for noise (Hua & Sarkar 1990); capping it
   // bounds the cost for long records, where the nonlinear refinement recovers the accuracy.
-  const std::size_t pencil = std::clamp<std::size_t>(n / 3, 2, 160);
+  const std::size_t pencil =
+      std::clamp<std::size_t>(n / 3, 2, std::max<std::size_t>(max_pencil, 2));
   const std::size_t cols = pencil + 1, rows = n - pencil;
   // Gram matrix of the Hankel matrix Y (rows × cols, Y_rj = y[r + j]) in O(N L): each entry
   // follows from its upper-left neighbour by adding one product and removing another.

@@ -48,7 +48,10 @@ std::vector<double> hann_power(std::span<const double> y, std::size_t pad, doubl
   double mean = 0.0;
   for (double v : y) mean += v;
   mean /= static_cast<double>(n);
-  std::vector<std::complex<double>> a(next_pow2(n) * pad);
+  // The work buffer is kept per thread: at the sizes used (up to 2¹⁴ points) a fresh one
+  // would be mapped and faulted in by the kernel on every call.
+  thread_local std::vector<std::complex<double>> a;
+  a.assign(next_pow2(n) * pad, 0.0);
   sum_w2 = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const double x = (static_cast<double>(i) + 0.5) / static_cast<double>(n);
@@ -83,12 +86,25 @@ void fft(std::vector<std::complex<double>>& a) {
     if (i < j) std::swap(a[i], a[j]);
   }
   // Butterflies in real arithmetic: std::complex's operator* checks for NaN/inf (a call to
-  // __muldc3 per product), which made this five times slower.
+  // __muldc3 per product), which made this five times slower. The twiddles of a size are
+  // kept per thread; each is exact to rounding (computed directly every 64th, by one
+  // rotation in between).
   auto* d = reinterpret_cast<double*>(a.data());
-  std::vector<double> wr(n / 2), wi(n / 2);
-  for (std::size_t k = 0; k < n / 2; ++k) {
-    wr[k] = std::cos(-2.0 * kPi * static_cast<double>(k) / static_cast<double>(n));
-    wi[k] = std::sin(-2.0 * kPi * static_cast<double>(k) / static_cast<double>(n));
+  thread_local std::vector<double> wr, wi;
+  if (wr.size() != n / 2) {
+    wr.resize(n / 2);
+    wi.resize(n / 2);
+    const double step = -2.0 * kPi / static_cast<double>(n);
+    const double cr = std::cos(step), ci = std::sin(step);
+    for (std::size_t k = 0; k < n / 2; ++k) {
+      if (k % 64 == 0) {
+        wr[k] = std::cos(step * static_cast<double>(k));
+        wi[k] = std::sin(step * static_cast<double>(k));
+      } else {
+        wr[k] = wr[k - 1] * cr - wi[k - 1] * ci;
+        wi[k] = wr[k - 1] * ci + wi[k - 1] * cr;
+      }
+    }
   }
   for (std::size_t len = 2; len <= n; len <<= 1) {
     const std::size_t half = len / 2, stride = n / len;
