@@ -615,11 +615,26 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     }
   }
   auto factor = static_cast<std::size_t>(std::floor(rate / (options.samples_per_cycle * f_high)));
+  // The peak methods see one mode only: when the spectrum shows another above the band, the
+  // filter's stopband starts just below it (the default transition band would let it
+  // through, harmless to a model that fits it, fatal to peak picking).
+  double stopband = 0.0;
+  if (options.method == IdentifyMethod::log_decrement ||
+      options.method == IdentifyMethod::two_peak) {
+    for (const auto& p : peaks)
+      if (p.frequency_hz > 1.05 * passband && (stopband == 0.0 || p.frequency_hz < stopband))
+        stopband = p.frequency_hz;
+    stopband = stopband > 0.0 ? std::max(0.9 * stopband, 1.2 * passband) : 0.0;
+  }
   auto design = [&] {
     if (factor < 2) factor = 1;
-    return detail::design_decimator(rate, factor, passband);
+    return detail::design_decimator(rate, factor, passband, stopband);
   };
   Decimator dec = design();
+  if (stopband > 0.0 && 2 * dec.taps.size() > u0.size()) {
+    stopband = 0.0;  // a sharp filter longer than half the record would eat the decay
+    dec = design();
+  }
   while (factor >= 2 && dec.taps.size() + 12 * factor > u0.size()) {
     factor /= 2;
     dec = design();
@@ -632,8 +647,11 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   //    at its first sample.
   std::size_t skip = 0;
   if (!options.start_s) {
-    const std::vector<double> smooth =
-        factor >= 2 ? detail::decimate(u0, dec) : std::vector<double>(u0.begin(), u0.end());
+    // Always with the short default filter: a sharp one would blur the start.
+    const Decimator probe = stopband > 0.0 ? detail::design_decimator(rate, factor, passband) : dec;
+    const std::vector<double> smooth = probe.taps.size() > 1
+                                           ? detail::decimate(u0, probe)
+                                           : std::vector<double>(u0.begin(), u0.end());
     const double step_rate = rate / static_cast<double>(factor);
     const double w = 2.0 * kPi * (f_dominant > 0.0 ? f_dominant : f_high);
     std::vector<double> envelope(smooth.size());
@@ -649,13 +667,13 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
         }
       }
       // Unfiltered samples are not oversampled enough for a derivative through the noise.
-      envelope[j] =
-          factor >= 2 ? std::hypot(smooth[j] - offset0, slope / w) : std::abs(smooth[j] - offset0);
+      envelope[j] = dec.taps.size() > 1 ? std::hypot(smooth[j] - offset0, slope / w)
+                                        : std::abs(smooth[j] - offset0);
     }
     const double peak = *std::max_element(envelope.begin(), envelope.end());
     std::size_t j = 0;
     while (j + 1 < envelope.size() && envelope[j] < 0.8 * peak) ++j;
-    skip = j == 0 ? 0 : (factor >= 2 ? j * factor + dec.delay() : j);
+    skip = j == 0 ? 0 : j * factor + probe.delay();
   }
   // A start that leaves too little to fit (the envelope of pure noise peaks anywhere) falls
   // back to the beginning: the fit then finds whatever there is, or nothing.
@@ -674,12 +692,12 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   //    nonlinear fit uses the actual stamps when nothing is filtered.
   Samples grid;
   grid.rate_hz = rate / static_cast<double>(factor);
-  grid.y = factor >= 2 ? detail::decimate(u, dec) : std::vector<double>(u.begin(), u.end());
+  grid.y = dec.taps.size() > 1 ? detail::decimate(u, dec) : std::vector<double>(u.begin(), u.end());
   for (double& v : grid.y) v -= offset0;
   for (std::size_t j = 0; j < grid.y.size(); ++j)
     grid.tau.push_back((static_cast<double>(j * factor) + static_cast<double>(dec.delay())) / rate);
   Samples fitted = grid;
-  if (!uniform && factor == 1) {
+  if (!uniform && dec.taps.size() == 1) {
     fitted.uniform = false;
     fitted.tau.clear();
     fitted.y.clear();
@@ -725,7 +743,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
           if (seeds.empty() && options.method == IdentifyMethod::automatic) {
             seeds = detail::periodogram_seeds(grid.y, grid.rate_hz,
                                               std::max<std::size_t>(options.modes, 8), 0.0,
-                                              0.5 * grid.rate_hz, 10.0);
+                                              0.5 * grid.rate_hz);
           }
           seed_amplitudes(fitted, seeds, fit.offset, fmin, f_report_hi);
         } else {
@@ -738,7 +756,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
         if (pass == 0) {
           seeds = detail::periodogram_seeds(grid.y, grid.rate_hz,
                                             std::max<std::size_t>(options.modes, 8), 1.5 / record_s,
-                                            0.5 * grid.rate_hz, 10.0);
+                                            0.5 * grid.rate_hz);
           order = 2 * seeds.size();
           seed_amplitudes(fitted, seeds, fit.offset, fmin, f_report_hi);
         } else {

@@ -80,12 +80,11 @@ std::vector<Component> matrix_pencil(std::span<const double> y, double rate_hz,
 ModelFit nonlinear_fit(const Samples& s, std::vector<Component> seed, double offset_seed,
                        std::size_t max_iterations = 200);
 
-// Peaks of the periodogram of uniform samples (right half of a Hann window, 4x zero-padding): up to
-// `max_count` components seeded at the peak frequencies (between fmin and fmax [Hz]) whose
-// power exceeds `threshold` times the noise level, strongest first.
+// Peaks of the periodogram of uniform samples (right half of a Hann window, 4x zero-padding,
+// the peak tests of spectral_peaks): up to `max_count` components seeded at the peak
+// frequencies between fmin and fmax [Hz], strongest first, with the decay from the width.
 std::vector<Component> periodogram_seeds(std::span<const double> y, double rate_hz,
-                                         std::size_t max_count, double fmin_hz, double fmax_hz,
-                                         double threshold);
+                                         std::size_t max_count, double fmin_hz, double fmax_hz);
 
 // Noise standard deviation of uniform samples from the median of their periodogram (robust
 // to a few narrow-band components).
@@ -113,7 +112,10 @@ struct Decimator {
   [[nodiscard]] double noise_correction() const;
 };
 
-Decimator design_decimator(double rate_hz, std::size_t factor, double passband_hz);
+// With stopband_hz in (passband_hz, rate_hz / 2), the transition ends there instead (a
+// sharper, longer filter, also for factor 1).
+Decimator design_decimator(double rate_hz, std::size_t factor, double passband_hz,
+                           double stopband_hz = 0.0);
 
 // Filtered and decimated samples: output j is centred on input j·factor + delay(); only
 // outputs whose whole support lies inside x (the filter's edges are discarded).

@@ -75,6 +75,51 @@ bool prominent(const std::vector<double>& p, std::size_t k) {
   return p[k] >= 2.0 * std::max(left, right);
 }
 
+// Local maxima of a power spectrum p (bin spacing df) in [fmin, fmax] that are peaks, strongest
+// first; `largest` receives the amplitude √p of the strongest bin in range.
+// A peak must stand out of its surroundings by more than noise can make it: its excess over
+// the median power within ±max(24 bins (6 to 12 of the record's resolution), a quarter of its
+// own frequency) must be 20 times the mean power of a noise bin (the median of the whole
+// spectrum over ln 2), and it must be prominent by 3 dB. The tail of a stronger line has no
+// maxima of its own, so the only spurious maxima are noise, and a noise bin exceeds its mean
+// 20-fold with probability e^{−20} ≈ 2e-9; a weak short-lived mode on the tail of a strong
+// one still passes. Only maxima within −40 dB of the strongest bin are examined (the
+// callers use −30 dB), which keeps the cost linear for a white-noise record.
+std::vector<std::size_t> peak_bins(const std::vector<double>& p, double df, double fmin_hz,
+                                   double fmax_hz, double& largest) {
+  std::vector<double> all(p.begin() + 1, p.end() - 1);
+  const auto middle = all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2);
+  std::nth_element(all.begin(), middle, all.end());
+  const double noise = *middle / std::numbers::ln2;
+  const auto background = [&](std::size_t k) {
+    const std::size_t w = std::max<std::size_t>(24, k / 4), lo = k > w ? k - w : 1,
+                      hi = std::min(k + w, p.size() - 2);
+    // At most 65 evenly spread bins: a median estimate as good as the full one here.
+    const std::size_t count = std::min<std::size_t>(hi - lo + 1, 65);
+    std::vector<double> around(count);
+    for (std::size_t i = 0; i < count; ++i)
+      around[i] = p[lo + (count > 1 ? i * (hi - lo) / (count - 1) : 0)];
+    const auto mid = around.begin() + static_cast<std::ptrdiff_t>(around.size() / 2);
+    std::nth_element(around.begin(), mid, around.end());
+    return *mid;
+  };
+  largest = 0.0;
+  for (std::size_t k = 1; k + 1 < p.size(); ++k) {
+    const double f = static_cast<double>(k) * df;
+    if (f >= fmin_hz && f <= fmax_hz) largest = std::max(largest, std::sqrt(p[k]));
+  }
+  std::vector<std::size_t> found;
+  for (std::size_t k = 1; k + 1 < p.size(); ++k) {
+    const double f = static_cast<double>(k) * df;
+    if (f < fmin_hz || f > fmax_hz || std::sqrt(p[k]) < 0.01 * largest) continue;
+    if (p[k] >= p[k - 1] && p[k] > p[k + 1] && prominent(p, k) &&
+        p[k] - background(k) > 20.0 * noise)
+      found.push_back(k);
+  }
+  std::sort(found.begin(), found.end(), [&](std::size_t a, std::size_t b) { return p[a] > p[b]; });
+  return found;
+}
+
 }  // namespace
 
 void fft(std::vector<std::complex<double>>& a) {
@@ -137,21 +182,28 @@ double Decimator::noise_correction() const {
   return 1.0 / (static_cast<double>(factor) * s);
 }
 
-Decimator design_decimator(double rate_hz, std::size_t factor, double passband_hz) {
+Decimator design_decimator(double rate_hz, std::size_t factor, double passband_hz,
+                           double stopband_hz) {
   Decimator d;
   d.factor = factor;
   d.rate_hz = rate_hz;
-  if (factor <= 1) {
+  const double out_rate = rate_hz / static_cast<double>(factor);
+  const bool sharp = stopband_hz > passband_hz && stopband_hz < 0.5 * rate_hz;
+  if (factor <= 1 && !sharp) {
     d.taps = {1.0};
     return d;
   }
-  // Cutoff at the decimated Nyquist frequency, stopband from rate/D − passband: what lies in
-  // the transition band aliases only above the passband, so the modes of interest are
-  // untouched while the filter stays short (≈ 6 decimated samples), and the noise density
-  // in the passband is kept, so the information about the modes is kept too.
-  const double out_rate = rate_hz / static_cast<double>(factor);
-  const double cutoff = 0.5 * out_rate;
-  const double transition = std::max(out_rate - 2.0 * passband_hz, 0.05 * out_rate);
+  // Default: cutoff at the decimated Nyquist frequency, stopband from rate/D − passband: what
+  // lies in the transition band aliases only above the passband, so the modes of interest
+  // are untouched while the filter stays short (≈ 6 decimated samples), and the noise
+  // density in the passband is kept, so the information about the modes is kept too. With a
+  // stopband edge, the transition ends there (a longer filter that removes what lies above).
+  const double cutoff =
+      sharp ? 0.5 * (passband_hz + std::min(stopband_hz, out_rate - passband_hz)) : 0.5 * out_rate;
+  const double transition =
+      sharp ? std::max(std::min(stopband_hz, out_rate - passband_hz) - passband_hz,
+                       0.05 * passband_hz)
+            : std::max(out_rate - 2.0 * passband_hz, 0.05 * out_rate);
   const double attenuation_db = 70.0;
   const double beta = 0.1102 * (attenuation_db - 8.7);
   const double dw = 2.0 * kPi * transition / rate_hz;
@@ -204,43 +256,9 @@ std::vector<SpectralPeak> spectral_peaks(std::span<const double> x, double rate_
   double sum_w2 = 0.0;
   const std::vector<double> p = hann_power(y, 2, sum_w2, true);
   const double df = rate0 / static_cast<double>(2 * (p.size() - 1));
-  // A peak must stand out of its surroundings by more than noise can make it: its excess over
-  // the median power within ±max(24 bins (6 to 12 of the record's resolution), a quarter of
-  // its own frequency) must be 20 times the mean power of a noise bin (the median of the
-  // whole spectrum over ln 2). The tail of a stronger line has no maxima of its own, so the
-  // only spurious maxima are noise, and a noise bin exceeds its mean 20-fold with probability
-  // e^{−20} ≈ 2e-9; a weak short-lived mode on the tail of a strong one still passes.
-  std::vector<double> all(p.begin() + 1, p.end() - 1);
-  const auto middle = all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2);
-  std::nth_element(all.begin(), middle, all.end());
-  const double noise = *middle / std::numbers::ln2;
-  const auto background = [&](std::size_t k) {
-    const std::size_t w = std::max<std::size_t>(24, k / 4), lo = k > w ? k - w : 1,
-                      hi = std::min(k + w, p.size() - 2);
-    // At most 65 evenly spread bins: a median estimate as good as the full one for this test,
-    // and the cost stays linear for a white-noise record whose every maximum is examined.
-    const std::size_t count = std::min<std::size_t>(hi - lo + 1, 65);
-    std::vector<double> around(count);
-    for (std::size_t i = 0; i < count; ++i)
-      around[i] = p[lo + (count > 1 ? i * (hi - lo) / (count - 1) : 0)];
-    const auto mid = around.begin() + static_cast<std::ptrdiff_t>(around.size() / 2);
-    std::nth_element(around.begin(), mid, around.end());
-    return *mid;
-  };
-  // Amplitudes relative to the strongest bin in range, accepted as a peak or not; only
-  // maxima within −40 dB of it are examined further (the callers use −30 dB).
   double largest = 0.0;
-  for (std::size_t k = 1; k + 1 < p.size(); ++k) {
-    const double f = static_cast<double>(k) * df;
-    if (f >= fmin_hz && f <= fmax_hz) largest = std::max(largest, std::sqrt(p[k]));
-  }
-  for (std::size_t k = 1; k + 1 < p.size(); ++k) {
-    const double f = static_cast<double>(k) * df;
-    if (f < fmin_hz || f > fmax_hz || std::sqrt(p[k]) < 0.01 * largest) continue;
-    if (p[k] >= p[k - 1] && p[k] > p[k + 1] && prominent(p, k) &&
-        p[k] - background(k) > 20.0 * noise)
-      peaks.push_back({f, std::sqrt(p[k])});
-  }
+  for (const std::size_t k : peak_bins(p, df, fmin_hz, fmax_hz, largest))
+    peaks.push_back({static_cast<double>(k) * df, std::sqrt(p[k])});
   if (largest <= 0.0) return {};
   for (auto& pk : peaks) pk.relative_amplitude /= largest;
   std::sort(peaks.begin(), peaks.end(), [](const SpectralPeak& a, const SpectralPeak& b) {
@@ -260,38 +278,23 @@ double periodogram_noise_std(std::span<const double> y) {
 }
 
 std::vector<Component> periodogram_seeds(std::span<const double> y, double rate_hz,
-                                         std::size_t max_count, double fmin_hz, double fmax_hz,
-                                         double threshold) {
+                                         std::size_t max_count, double fmin_hz, double fmax_hz) {
   std::vector<Component> seeds;
   const std::size_t n = y.size();
   if (n < 8) return seeds;
-  double sum_w2 = 0.0;
+  double sum_w2 = 0.0, largest = 0.0;
   const std::vector<double> p = hann_power(y, 4, sum_w2, true);
-  const std::vector<double> bins(p.begin() + 1, p.end() - 1);
-  const double noise = median_of(bins) / std::numbers::ln2;
   const double df = rate_hz / static_cast<double>(2 * (p.size() - 1));
-  struct Peak {
-    std::size_t k;
-    double power;
-  };
-  std::vector<Peak> found;
-  for (std::size_t k = 1; k + 1 < p.size(); ++k) {
-    const double f = static_cast<double>(k) * df;
-    if (f < fmin_hz || f > fmax_hz) continue;
-    if (p[k] >= p[k - 1] && p[k] > p[k + 1] && p[k] > threshold * noise) found.push_back({k, p[k]});
-  }
-  std::sort(found.begin(), found.end(),
-            [](const Peak& a, const Peak& b) { return a.power > b.power; });
+  const std::vector<std::size_t> found = peak_bins(p, df, fmin_hz, fmax_hz, largest);
   const double duration = static_cast<double>(n) / rate_hz;
   std::vector<double> taken;
-  for (const Peak& pk : found) {
+  for (const std::size_t k : found) {
     if (seeds.size() >= max_count) break;
-    const std::size_t k = pk.k;
-    // Side lobes of a stronger line are local maxima too: skip what lies within its main
-    // lobe and first side lobes (3.5 bins of the unpadded length).
+    // Within a stronger line's main lobe (1.5 bins of the unpadded length) a maximum is that
+    // line's; side lobes further out may become seeds and are pruned by the fit.
     const double fk = static_cast<double>(k) * df;
     if (std::any_of(taken.begin(), taken.end(),
-                    [&](double f) { return std::abs(f - fk) < 3.5 / duration; }))
+                    [&](double f) { return std::abs(f - fk) < 1.5 / duration; }))
       continue;
     taken.push_back(fk);
     // Parabolic interpolation of log power: the peak frequency to a fraction of a bin.
