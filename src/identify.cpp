@@ -844,12 +844,15 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     const Eigen::Matrix4d cov = block_of(fit.covariance, k) * noise_correction;
     const IdentifiedMode m = to_mode(c, cov, gain, result.noise_std);
     if (m.frequency_hz < fmin || m.frequency_hz > f_report_hi) continue;
-    // Cycles above the noise: over the window, or until the envelope meets the floor if that
-    // comes first (a release transient decays within a cycle).
+    // Cycles it oscillates for: over the window, but only while its envelope is above the
+    // noise floor and within 20 dB of its start. Two are needed for a mode; that is ζ below
+    // about 0.18, well above robot modes, while a fit to an impact or a release (decaying
+    // within a cycle or two) is no mode.
     double visible_s = fit_duration;
     if (c.sigma > 0.0) {
       const double floor = component_floor(c, floor_std, fit_duration, grid.rate_hz);
-      visible_s = std::min(visible_s, std::log(std::max(c.amplitude() / floor, 1.0)) / c.sigma);
+      visible_s = std::min({visible_s, std::log(std::max(c.amplitude() / floor, 1.0)) / c.sigma,
+                            std::log(10.0) / c.sigma});
     }
     const double cycles = c.omega / (2.0 * kPi) * visible_s;
     if (cycles < 2.0) {
