@@ -19,6 +19,7 @@ option(SETTLE_SANITIZE "Build with address and undefined-behaviour sanitizers" O
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
+include(cmake/mujoco.cmake)  # MuJoCo (libmujoco-dev): target settle::mujoco
 
 # Warnings are errors on our own targets only, never on the dependencies' headers.
 function(settle_warnings target)
@@ -42,6 +43,9 @@ add_library(settle_core STATIC
   src/design.cpp
   src/design_ei.cpp
   src/design_si.cpp
+  src/pose_model.cpp
+  src/trajectory.cpp
+  src/streaming.cpp
   src/identify.cpp src/identify_fit.cpp src/identify_signal.cpp
 )
 add_library(settle::core ALIAS settle_core)
@@ -52,10 +56,24 @@ target_link_libraries(settle_core PUBLIC Eigen3::Eigen)
 settle_warnings(settle_core)
 
 # settle::io: CSV and JSON readers and writers.
-add_library(settle_io STATIC src/io.cpp)
+add_library(settle_io STATIC src/io.cpp src/io_pose_model.cpp src/trajectory_io.cpp)
 add_library(settle::io ALIAS settle_io)
 target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohmann_json)
 settle_warnings(settle_io)
+
+# settle::robot: robot descriptions, kinematics, mass matrix, elastic modes (MuJoCo).
+add_library(settle_robot STATIC src/robot.cpp)
+add_library(settle::robot ALIAS settle_robot)
+target_link_libraries(settle_robot PUBLIC settle_core PRIVATE settle::mujoco nlohmann_json::nlohmann_json)
+# Robot descriptions are found at run time here unless $SETTLE_DATA_DIR says otherwise.
+target_compile_definitions(settle_robot PRIVATE SETTLE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+settle_warnings(settle_robot)
+
+# settle::twin: the time-domain digital twin.
+add_library(settle_twin STATIC src/twin.cpp src/evaluation.cpp src/calibration.cpp)
+add_library(settle::twin ALIAS settle_twin)
+target_link_libraries(settle_twin PUBLIC settle_robot settle_io PRIVATE settle::mujoco)
+settle_warnings(settle_twin)
 
 add_subdirectory(apps/settle)
 
@@ -66,3 +84,9 @@ endif()
 if(SETTLE_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+option(SETTLE_BUILD_PYTHON "Build the settle Python module (pybind11)" ON)
+if(SETTLE_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
+add_subdirectory(examples)

@@ -3,4 +3,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-./build/settle design --shaper ei --frequency-hz 2.8444 --damping 0.0089
+./build/settle demo --out settle-demo

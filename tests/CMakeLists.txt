@@ -7,9 +7,13 @@ add_executable(settle_tests
   test_design.cpp
   test_robustness.cpp
   test_io.cpp
+  test_pose_model.cpp
+  test_trajectory.cpp
+  test_trajectory_io.cpp
   test_identify.cpp
 )
-target_link_libraries(settle_tests PRIVATE settle::core settle::io GTest::gtest_main)
+target_link_libraries(settle_tests PRIVATE settle::core settle::io nlohmann_json::nlohmann_json
+                                           GTest::gtest_main)
 target_compile_definitions(settle_tests PRIVATE
   SETTLE_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data"
   SETTLE_CLI="$<TARGET_FILE:settle_cli>")
@@ -18,4 +22,25 @@ gtest_discover_tests(settle_tests DISCOVERY_TIMEOUT 60)
 
 # The command-line contract, exercised through the real executable.
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh $<TARGET_FILE:settle_cli>)
+add_test(NAME cli_pose_model COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_pose_model.sh $<TARGET_FILE:settle_cli>)
+
+# settle::robot and settle::twin (MuJoCo): their own binary, so the counting operator new of
+# test_twin.cpp sees only these tests.
+add_executable(settle_twin_tests test_robot.cpp test_twin.cpp test_evaluation.cpp test_calibration.cpp)
+target_link_libraries(settle_twin_tests PRIVATE settle::twin settle::mujoco GTest::gtest_main)
+settle_warnings(settle_twin_tests)
+gtest_discover_tests(settle_twin_tests DISCOVERY_TIMEOUT 60)
+add_test(NAME cli_twin COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_twin.sh $<TARGET_FILE:settle_cli>)
+
+# The streaming filter's tests replace the global operator new (to count allocations), so
+# they get a binary of their own.
+add_executable(settle_streaming_tests test_streaming.cpp)
+target_link_libraries(settle_streaming_tests PRIVATE settle::core GTest::gtest_main)
+settle_warnings(settle_streaming_tests)
+gtest_discover_tests(settle_streaming_tests DISCOVERY_TIMEOUT 60)
+
+# settle trajectory and settle shape, through the real executable.
+add_test(NAME cli_shape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_shape.sh $<TARGET_FILE:settle_cli>)
+add_test(NAME cli_demo COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_demo.sh $<TARGET_FILE:settle_cli>)
+add_test(NAME cli_calibrate COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_calibrate.sh $<TARGET_FILE:settle_cli>)
 add_test(NAME cli_identify COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_identify.sh $<TARGET_FILE:settle_cli>)

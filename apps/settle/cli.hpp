@@ -45,6 +45,15 @@ DesignRequest to_design_request(const ShaperOptions& options);
 using Register = std::function<void(CLI::App&)>;
 void register_design(CLI::App& app);
 void register_sensitivity(CLI::App& app);
+void register_fit(CLI::App& app);
+void register_predict(CLI::App& app);
+void register_modes(CLI::App& app);
+void register_simulate(CLI::App& app);
+void register_shape(CLI::App& app);
+void register_trajectory(CLI::App& app);
+void register_evaluate(CLI::App& app);
+void register_demo(CLI::App& app);
+void register_calibrate(CLI::App& app);
 void register_identify(CLI::App& app);
 
 /// Parses a band "LO:HI" [Hz] given to option `what`; throws InvalidArgument if malformed.

@@ -16,6 +16,15 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   register_design(app);
   register_sensitivity(app);
+  register_fit(app);
+  register_predict(app);
+  register_modes(app);
+  register_simulate(app);
+  register_shape(app);
+  register_trajectory(app);
+  register_evaluate(app);
+  register_demo(app);
+  register_calibrate(app);
   register_identify(app);
   try {
     app.parse(argc, argv);
