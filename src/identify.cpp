@@ -113,7 +113,9 @@ double median_interval(const TimeAxis& t, std::size_t begin, std::size_t end) {
 // Quantisation step of the samples: the smallest non-zero step between neighbours, or an
 // integer fraction of it, when every value is an integer multiple of it from the first
 // (within 1 %); 0 when the values are not quantised.
-double detect_quantum(std::span<const double> x) {
+double detect_quantum(std::span<const double> record) {
+  // The converter's step shows in any stretch of the record: 8192 samples are plenty.
+  const std::span<const double> x = record.first(std::min<std::size_t>(record.size(), 8192));
   double step = std::numeric_limits<double>::infinity();
   double scale = 0.0;
   for (std::size_t i = 0; i + 1 < x.size(); ++i) {
@@ -158,6 +160,10 @@ std::vector<std::size_t> clipped_samples(std::span<const double> x, double senso
   const double steep = 0.05 * std::max(*hi - mid, mid - *lo);
   const std::size_t min_run = quantum > 0.0 ? 3 : 2;
   for (std::size_t i = 0; i < x.size();) {
+    if (x[i] != *lo && x[i] != *hi) {
+      ++i;
+      continue;
+    }
     std::size_t j = i;
     while (j + 1 < x.size() && x[j + 1] == x[i]) ++j;
     const std::size_t run = j - i + 1;
@@ -173,16 +179,17 @@ std::vector<std::size_t> clipped_samples(std::span<const double> x, double senso
   // band-limited signal cannot do that, nor can Gaussian noise; a converter hitting its rail
   // during an impact does (the measured cantilever releases show exactly this).
   if (out.empty() && x.size() >= 3) {
-    std::vector<double> deviation(x.size());
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < x.size(); ++i) {
-      deviation[i] = std::abs(x[i] - mid);
-      if (deviation[i] > deviation[k]) k = i;
-    }
-    const double dev = deviation[k];
-    const double robust_std = 1.4826 * sampled_median(deviation);
-    const bool left = k == 0 || deviation[k - 1] < 0.5 * dev;
-    const bool right = k + 1 == x.size() || deviation[k + 1] < 0.5 * dev;
+    const std::size_t k = std::abs(*hi - mid) >= std::abs(*lo - mid)
+                              ? static_cast<std::size_t>(hi - x.begin())
+                              : static_cast<std::size_t>(lo - x.begin());
+    const double dev = std::abs(x[k] - mid);
+    const std::size_t count = std::min<std::size_t>(x.size(), 4097);
+    std::vector<double> spread(count);
+    for (std::size_t i = 0; i < count; ++i)
+      spread[i] = std::abs(x[count > 1 ? i * (x.size() - 1) / (count - 1) : 0] - mid);
+    const double robust_std = 1.4826 * median_of(std::move(spread));
+    const bool left = k == 0 || std::abs(x[k - 1] - mid) < 0.5 * dev;
+    const bool right = k + 1 == x.size() || std::abs(x[k + 1] - mid) < 0.5 * dev;
     if (left && right && dev > 8.0 * robust_std) out.push_back(k);
   }
   return out;
@@ -587,10 +594,10 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   const double record_s = static_cast<double>(u0.size() - 1) / rate;
   const double fmin = options.band_hz ? options.band_hz->low : 0.0;
   double f_high = 0.0;
+  const auto peaks = detail::spectral_peaks(u0, rate, 1.5 / record_s, 0.45 * rate);
   if (options.band_hz) {
     f_high = std::min(options.band_hz->high, 0.45 * rate);
   } else {
-    const auto peaks = detail::spectral_peaks(u0, rate, 1.5 / record_s, 0.45 * rate);
     for (std::size_t i = 0; i < peaks.size(); ++i) {
       const bool wanted =
           options.modes > 0 ? i < options.modes : peaks[i].relative_amplitude >= 0.03;
@@ -601,17 +608,33 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   const double passband = std::min(1.25 * f_high, 0.45 * rate);
   const double f_report_hi = options.band_hz ? options.band_hz->high : passband;
   double f_dominant = 0.0;  // the strongest spectral peak in the band, for the envelope
-  for (const auto& p : detail::spectral_peaks(u0, rate, std::max(fmin, 1.5 / record_s),
-                                              std::min(f_report_hi, 0.45 * rate))) {
-    f_dominant = p.frequency_hz;
-    break;
+  for (const auto& p : peaks) {
+    if (p.frequency_hz >= fmin && p.frequency_hz <= f_report_hi) {
+      f_dominant = p.frequency_hz;
+      break;
+    }
   }
   auto factor = static_cast<std::size_t>(std::floor(rate / (options.samples_per_cycle * f_high)));
+  // The peak methods see one mode only: when the spectrum shows another above the band, the
+  // filter's stopband starts just below it (the default transition band would let it
+  // through, harmless to a model that fits it, fatal to peak picking).
+  double stopband = 0.0;
+  if (options.method == IdentifyMethod::log_decrement ||
+      options.method == IdentifyMethod::two_peak) {
+    for (const auto& p : peaks)
+      if (p.frequency_hz > 1.05 * passband && (stopband == 0.0 || p.frequency_hz < stopband))
+        stopband = p.frequency_hz;
+    stopband = stopband > 0.0 ? std::max(0.9 * stopband, 1.2 * passband) : 0.0;
+  }
   auto design = [&] {
     if (factor < 2) factor = 1;
-    return detail::design_decimator(rate, factor, passband);
+    return detail::design_decimator(rate, factor, passband, stopband);
   };
   Decimator dec = design();
+  if (stopband > 0.0 && 2 * dec.taps.size() > u0.size()) {
+    stopband = 0.0;  // a sharp filter longer than half the record would eat the decay
+    dec = design();
+  }
   while (factor >= 2 && dec.taps.size() + 12 * factor > u0.size()) {
     factor /= 2;
     dec = design();
@@ -624,8 +647,11 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   //    at its first sample.
   std::size_t skip = 0;
   if (!options.start_s) {
-    const std::vector<double> smooth =
-        factor >= 2 ? detail::decimate(u0, dec) : std::vector<double>(u0.begin(), u0.end());
+    // Always with the short default filter: a sharp one would blur the start.
+    const Decimator probe = stopband > 0.0 ? detail::design_decimator(rate, factor, passband) : dec;
+    const std::vector<double> smooth = probe.taps.size() > 1
+                                           ? detail::decimate(u0, probe)
+                                           : std::vector<double>(u0.begin(), u0.end());
     const double step_rate = rate / static_cast<double>(factor);
     const double w = 2.0 * kPi * (f_dominant > 0.0 ? f_dominant : f_high);
     std::vector<double> envelope(smooth.size());
@@ -641,13 +667,13 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
         }
       }
       // Unfiltered samples are not oversampled enough for a derivative through the noise.
-      envelope[j] =
-          factor >= 2 ? std::hypot(smooth[j] - offset0, slope / w) : std::abs(smooth[j] - offset0);
+      envelope[j] = dec.taps.size() > 1 ? std::hypot(smooth[j] - offset0, slope / w)
+                                        : std::abs(smooth[j] - offset0);
     }
     const double peak = *std::max_element(envelope.begin(), envelope.end());
     std::size_t j = 0;
     while (j + 1 < envelope.size() && envelope[j] < 0.8 * peak) ++j;
-    skip = j == 0 ? 0 : (factor >= 2 ? j * factor + dec.delay() : j);
+    skip = j == 0 ? 0 : j * factor + probe.delay();
   }
   // A start that leaves too little to fit (the envelope of pure noise peaks anywhere) falls
   // back to the beginning: the fit then finds whatever there is, or nothing.
@@ -666,12 +692,12 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   //    nonlinear fit uses the actual stamps when nothing is filtered.
   Samples grid;
   grid.rate_hz = rate / static_cast<double>(factor);
-  grid.y = factor >= 2 ? detail::decimate(u, dec) : std::vector<double>(u.begin(), u.end());
+  grid.y = dec.taps.size() > 1 ? detail::decimate(u, dec) : std::vector<double>(u.begin(), u.end());
   for (double& v : grid.y) v -= offset0;
   for (std::size_t j = 0; j < grid.y.size(); ++j)
     grid.tau.push_back((static_cast<double>(j * factor) + static_cast<double>(dec.delay())) / rate);
   Samples fitted = grid;
-  if (!uniform && factor == 1) {
+  if (!uniform && dec.taps.size() == 1) {
     fitted.uniform = false;
     fitted.tau.clear();
     fitted.y.clear();
@@ -710,11 +736,14 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
       case IdentifyMethod::automatic:
       case IdentifyMethod::matrix_pencil:
         if (pass == 0 || options.method == IdentifyMethod::matrix_pencil) {
-          seeds = detail::matrix_pencil(grid.y, grid.rate_hz, 2 * options.modes, order);
+          // Seeding the nonlinear fit needs no more than a pencil of 64 (the eigenproblem
+          // grows as L³); the Matrix Pencil on its own keeps Hua and Sarkar's N/3.
+          seeds = detail::matrix_pencil(grid.y, grid.rate_hz, 2 * options.modes, order,
+                                        options.method == IdentifyMethod::automatic ? 64 : 160);
           if (seeds.empty() && options.method == IdentifyMethod::automatic) {
             seeds = detail::periodogram_seeds(grid.y, grid.rate_hz,
                                               std::max<std::size_t>(options.modes, 8), 0.0,
-                                              0.5 * grid.rate_hz, 10.0);
+                                              0.5 * grid.rate_hz);
           }
           seed_amplitudes(fitted, seeds, fit.offset, fmin, f_report_hi);
         } else {
@@ -727,7 +756,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
         if (pass == 0) {
           seeds = detail::periodogram_seeds(grid.y, grid.rate_hz,
                                             std::max<std::size_t>(options.modes, 8), 1.5 / record_s,
-                                            0.5 * grid.rate_hz, 10.0);
+                                            0.5 * grid.rate_hz);
           order = 2 * seeds.size();
           seed_amplitudes(fitted, seeds, fit.offset, fmin, f_report_hi);
         } else {
@@ -815,12 +844,15 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     const Eigen::Matrix4d cov = block_of(fit.covariance, k) * noise_correction;
     const IdentifiedMode m = to_mode(c, cov, gain, result.noise_std);
     if (m.frequency_hz < fmin || m.frequency_hz > f_report_hi) continue;
-    // Cycles above the noise: over the window, or until the envelope meets the floor if that
-    // comes first (a release transient decays within a cycle).
+    // Cycles it oscillates for: over the window, but only while its envelope is above the
+    // noise floor and within 20 dB of its start. Two are needed for a mode; that is ζ below
+    // about 0.18, well above robot modes, while a fit to an impact or a release (decaying
+    // within a cycle or two) is no mode.
     double visible_s = fit_duration;
     if (c.sigma > 0.0) {
       const double floor = component_floor(c, floor_std, fit_duration, grid.rate_hz);
-      visible_s = std::min(visible_s, std::log(std::max(c.amplitude() / floor, 1.0)) / c.sigma);
+      visible_s = std::min({visible_s, std::log(std::max(c.amplitude() / floor, 1.0)) / c.sigma,
+                            std::log(10.0) / c.sigma});
     }
     const double cycles = c.omega / (2.0 * kPi) * visible_s;
     if (cycles < 2.0) {
