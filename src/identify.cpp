@@ -861,7 +861,10 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
       if (cycles >= 1.0) outcome.too_few_cycles = true;
       continue;
     }
-    const bool decaying = m.damping_ratio > 0.0 && m.damping_ratio > 2.0 * m.damping_std;
+    // Decaying: significantly (ζ above 3 standard deviations: a persistent line passes by
+    // chance in 0.1 % of records, against 2.3 % with 2) and measurably (at least 2 % of its
+    // amplitude lost over the window).
+    const bool decaying = m.damping_ratio > 3.0 * m.damping_std && c.sigma * fit_duration >= 0.02;
     (decaying ? outcome.modes : outcome.persistent).push_back(m);
   }
   const auto by_amplitude = [](const IdentifiedMode& a, const IdentifiedMode& b) {

@@ -232,7 +232,7 @@ TEST(IdentifySynthetic, TwoModesAtBothRates) {
 }
 
 // The reported standard deviations are what the estimates scatter by, and that scatter is
-// the Cramér–Rao bound (Monte Carlo, 40 records at 20 dB): consistency of the covariance
+// the Cramér–Rao bound (Monte Carlo, 80 records at 20 dB): consistency of the covariance
 // with an independent path (the bound computed from the truth).
 TEST(IdentifySynthetic, SpreadMatchesReportedStdAndTheBound) {
   std::mt19937_64 rng(test::seed() + 2);
@@ -241,7 +241,7 @@ TEST(IdentifySynthetic, SpreadMatchesReportedStdAndTheBound) {
   const auto bound = cramer_rao_bound(std::vector<IdentifiedMode>{{10.0, 0.02, 1.0, 0.4}}, rate,
                                       static_cast<std::size_t>(rate * duration), sigma);
   double se_f = 0, se_z = 0, sv_f = 0, sv_z = 0;
-  const int trials = 40;
+  const int trials = 80;
   for (int k = 0; k < trials; ++k) {
     const IdentifyResult r = identify(decay({m}, rate, duration, 1.0, sigma, 0.0, rng), rate);
     ASSERT_TRUE(r.ok());
@@ -252,7 +252,7 @@ TEST(IdentifySynthetic, SpreadMatchesReportedStdAndTheBound) {
     sv_z += g.damping_std * g.damping_std;
   }
   const double rmse_f = std::sqrt(se_f / trials), rmse_z = std::sqrt(se_z / trials);
-  // 40 trials estimate an RMSE to ±11 % (1σ); the bounds allow 3σ.
+  // 80 trials estimate an RMSE to ±8 % (1σ); the bounds allow more than 4σ.
   EXPECT_NEAR(rmse_f / bound[0].frequency_std_hz, 1.0, 0.35);
   EXPECT_NEAR(rmse_z / bound[0].damping_std, 1.0, 0.35);
   EXPECT_NEAR(std::sqrt(sv_f / trials) / bound[0].frequency_std_hz, 1.0, 0.15);

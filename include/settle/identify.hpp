@@ -62,7 +62,8 @@ enum class IdentifyStatus {
   /// The record carries no signal: constant, or varying by at most one quantisation step.
   no_signal,
   /// The record varies but holds no significant decaying oscillation (e.g. white noise, a
-  /// persistent sinusoid, a slow drift).
+  /// persistent sinusoid, a slow drift). A mode must decay by more than 3 standard deviations
+  /// of its damping and lose at least 2 % of its amplitude over the window.
   no_decaying_mode,
   /// Something oscillates, but the decay window holds fewer than two cycles of it.
   too_few_cycles,
