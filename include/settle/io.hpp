@@ -11,8 +11,8 @@
 #include <string_view>
 #include <vector>
 
-#include "settle/pose_model.hpp"
 #include "settle/identify.hpp"
+#include "settle/pose_model.hpp"
 #include "settle/shaper.hpp"
 
 namespace settle {
