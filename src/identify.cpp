@@ -994,35 +994,35 @@ IdentifyResult identify_principal(std::span<const double> time_s,
   const std::size_t b0 = options.start_s ? index_at(*options.start_s) : 0;
   const std::size_t e0 = options.end_s ? std::min(n, index_at(*options.end_s) + 1) : n;
   if (e0 <= b0 + 1) throw InvalidArgument("the window holds no samples of the record");
-  // The start of the decay from the magnitude of the motion, after clipping on any axis.
-  std::vector<double> magnitude(n, 0.0);
+  // Clipping on any axis ends where the record may be used; the quantisation step is the
+  // axes' (the projection keeps it as noise, not as a grid).
   double quantum = options.quantum;
   std::size_t first_valid = b0;
+  std::vector<bool> clipped_any(e0 - b0, false);
   for (const auto& axis : axes) {
     const std::span<const double> w(axis.data() + b0, e0 - b0);
-    const double med = sampled_median(w);
-    for (std::size_t i = b0; i < e0; ++i) magnitude[i] += (axis[i] - med) * (axis[i] - med);
     const double q = options.quantum > 0.0 ? options.quantum : detect_quantum(w);
     const auto clipped = clipped_samples(w, options.sensor_range, q);
+    for (std::size_t i : clipped) clipped_any[i] = true;
     if (!clipped.empty()) first_valid = std::max(first_valid, b0 + clipped.back() + 1);
     if (options.quantum == 0.0) quantum = std::max(quantum, q);
   }
-  std::size_t start = b0;
-  if (!options.start_s) {
-    const double peak = *std::max_element(magnitude.begin() + static_cast<std::ptrdiff_t>(b0),
-                                          magnitude.begin() + static_cast<std::ptrdiff_t>(e0));
-    while (start < e0 && magnitude[start] < 0.64 * peak) ++start;  // 0.8² of the squared norm
-  }
-  start = std::min(std::max(start, first_valid), e0 - 2);
-  const std::vector<double> d = principal_direction(axes, start, e0);
-  std::vector<double> projected(n, 0.0);
+  if (e0 < first_valid + 16)
+    throw InvalidData("the record holds fewer than 16 samples after its last clipped one");
+  const std::vector<double> d = principal_direction(axes, first_valid, e0);
+  std::vector<double> projected(n - first_valid, 0.0);
   for (std::size_t a = 0; a < axes.size(); ++a)
-    for (std::size_t i = 0; i < n; ++i) projected[i] += d[a] * axes[a][i];
+    for (std::size_t i = first_valid; i < n; ++i) projected[i - first_valid] += d[a] * axes[a][i];
+  // The projection from the last clipped sample on is identified like a single axis (the
+  // start of the decay found in it as usual); indices are then referred back to the input.
   IdentifyOptions o = options;
-  o.start_s = time_s[start];
   o.sensor_range = 0.0;
   o.quantum = quantum;
-  IdentifyResult r = identify(time_s, projected, o);
+  IdentifyResult r = identify(time_s.subspan(first_valid), projected, o);
+  r.segment.begin += first_valid;
+  r.segment.end += first_valid;
+  r.clipped_samples =
+      static_cast<std::size_t>(std::count(clipped_any.begin(), clipped_any.end(), true));
   r.direction = d;
   return r;
 }

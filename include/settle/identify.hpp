@@ -127,8 +127,8 @@ struct IdentifyOptions {
   /// the record's spectrum within −30 dB of the strongest (records faster than ~2 kHz are
   /// looked at up to ~900 Hz).
   std::optional<Range> band_hz;
-  /// The window starts no earlier than this time [s]; absent: at the decay after the largest
-  /// motion (the first sample within 80 % of the record's largest deviation from its median).
+  /// The window starts at this time [s]; absent: at the decay after the largest motion
+  /// (where the envelope of the band-limited signal first reaches 80 % of its maximum).
   std::optional<double> start_s;
   /// The window ends no later than this time [s]; absent: the end of the record.
   std::optional<double> end_s;
