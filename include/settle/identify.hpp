@@ -62,7 +62,8 @@ enum class IdentifyStatus {
   /// The record carries no signal: constant, or varying by at most one quantisation step.
   no_signal,
   /// The record varies but holds no significant decaying oscillation (e.g. white noise, a
-  /// persistent sinusoid, a slow drift).
+  /// persistent sinusoid, a slow drift). A mode must decay by more than 3 standard deviations
+  /// of its damping and lose at least 2 % of its amplitude over the window.
   no_decaying_mode,
   /// Something oscillates, but the decay window holds fewer than two cycles of it.
   too_few_cycles,
@@ -126,8 +127,8 @@ struct IdentifyOptions {
   /// the record's spectrum within −30 dB of the strongest (records faster than ~2 kHz are
   /// looked at up to ~900 Hz).
   std::optional<Range> band_hz;
-  /// The window starts no earlier than this time [s]; absent: at the decay after the largest
-  /// motion (the first sample within 80 % of the record's largest deviation from its median).
+  /// The window starts at this time [s]; absent: at the decay after the largest motion
+  /// (where the envelope of the band-limited signal first reaches 80 % of its maximum).
   std::optional<double> start_s;
   /// The window ends no later than this time [s]; absent: the end of the record.
   std::optional<double> end_s;
