@@ -82,6 +82,14 @@ expect_code 0 "simulate cr16 at 33 Hz to stdout" -- simulate --robot cr16 --payl
   < <(printf 'time_s,q1,q2,q3,q4,q5,q6\n0,0,0,1.5708,0,1.5708,0\n0.2,0.1,0,1.5708,0,1.5708,0\n')
 expect_in "$tmp/out" "time_s,q1_cmd,q2_cmd,q3_cmd,q4_cmd,q5_cmd,q6_cmd,q1,q2,q3,q4,q5,q6,acc_x,acc_y,acc_z" "cr16 log columns"
 
+# The pipeline of the acceptance: simulate a swing of the rig, identify its free decay.
+printf 'time_s,motor\n0,0\n0.1,0.05\n0.2,0.25\n0.3,0.3\n' >"$tmp/swing30.csv"
+expect_code 0 "simulate rig decay" -- simulate --robot rig --trajectory "$tmp/swing30.csv" -o "$tmp/decay.csv" \
+  --accel-rate-hz 2000 --settle-s 4 --seed 3
+expect_code 0 "identify the decay" -- identify "$tmp/decay.csv" --signal acc_x,acc_y,acc_z --start-s 0.8 --format json
+check_json "$tmp/out" "abs(j['modes'][0]['frequency_hz'] - 2.8444) < 0.02 * 2.8444" "identified rig frequency within 2 %"
+check_json "$tmp/out" "abs(j['modes'][0]['damping_ratio'] - 0.0089) < 0.25 * 0.0089" "identified rig damping within 25 %"
+
 printf 'time_s,q1,q2,q3,q4,q5\n0,0,0,0,0,0\n' >"$tmp/five.csv"
 expect_code 3 "trajectory joint count" -- simulate --robot cr16 --trajectory "$tmp/five.csv" -o "$tmp/x.csv"
 expect_in "$tmp/err" "has 5 joint columns, robot 'cr16' has 6 motors" "joint count message"

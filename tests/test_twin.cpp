@@ -15,6 +15,7 @@
 #include <numbers>
 
 #include "settle/error.hpp"
+#include "settle/identify.hpp"
 #include "settle/twin.hpp"
 #include "test_support.hpp"
 
@@ -92,7 +93,9 @@ JointCommand move(const std::vector<double>& a, const std::vector<double>& b, do
   return c;
 }
 
-// ---- an independent free-decay fit (the identify module is written separately) ---------------
+// ---- an independent free-decay fit --------------------------------------------------------------
+// Written before settle::identify existed and kept as a second, independent estimator: the
+// acceptance checks below run both.
 
 struct Pole {
   double omega_rad_s = 0;
@@ -170,6 +173,20 @@ Eigen::Vector3d sensor_direction(const Robot& robot, const ModalAnalysis& a, std
   return R.transpose() * Eigen::Vector3d(a.modes[k].tcp_direction.data());
 }
 
+// The identified mode of settle::identify (all three axes, projected on the direction of largest
+// motion) nearest in frequency to `truth_hz`.
+IdentifiedMode settle_identify(const SimulationLog& log, double from_s, double truth_hz) {
+  IdentifyOptions options;
+  options.start_s = from_s;
+  const std::vector<std::vector<double>> axes(log.acc_mps2.begin(), log.acc_mps2.end());
+  const IdentifyResult r = identify_principal(log.time_s, axes, options);
+  IdentifiedMode best;
+  for (const IdentifiedMode& m : r.modes) {
+    if (std::abs(m.frequency_hz - truth_hz) < std::abs(best.frequency_hz - truth_hz)) best = m;
+  }
+  return best;
+}
+
 }  // namespace
 
 // ---- the modal truth, reproduced in the time domain ------------------------------------------
@@ -192,6 +209,16 @@ TEST(TwinIdentified, Cr16MoveReproducesTheModalAnalysis) {
   const double w = truth.modes[0].omega_rad_s(), z = truth.modes[0].damping_ratio;
   EXPECT_NEAR(p.omega_rad_s, w, 0.02 * w) << "identified zeta " << p.damping_ratio;
   EXPECT_NEAR(p.damping_ratio, z, 0.25 * z) << "identified omega " << p.omega_rad_s;
+  // The same record through settle::identify, as `settle identify` would see it.
+  const IdentifiedMode m = settle_identify(log, 0.6 + 0.3, truth.modes[0].frequency_hz);
+  RecordProperty("truth_omega_rad_s", std::to_string(w));
+  RecordProperty("truth_zeta", std::to_string(z));
+  RecordProperty("pencil_omega_rad_s", std::to_string(p.omega_rad_s));
+  RecordProperty("pencil_zeta", std::to_string(p.damping_ratio));
+  RecordProperty("identify_omega_rad_s", std::to_string(m.frequency_hz * 2 * std::numbers::pi));
+  RecordProperty("identify_zeta", std::to_string(m.damping_ratio));
+  EXPECT_NEAR(m.frequency_hz, truth.modes[0].frequency_hz, 0.02 * truth.modes[0].frequency_hz);
+  EXPECT_NEAR(m.damping_ratio, z, 0.25 * z) << m.to_string();
 }
 
 TEST(TwinIdentified, RigSwingReproducesThePapersMode) {
@@ -206,6 +233,13 @@ TEST(TwinIdentified, RigSwingReproducesThePapersMode) {
                         truth.modes[0].frequency_hz, config.accelerometer.sample_rate_hz);
   EXPECT_NEAR(p.omega_rad_s, 17.872, 0.02 * 17.872) << "identified zeta " << p.damping_ratio;
   EXPECT_NEAR(p.damping_ratio, 0.0089, 0.25 * 0.0089) << "identified omega " << p.omega_rad_s;
+  const IdentifiedMode m = settle_identify(log, 0.3 + 0.5, truth.modes[0].frequency_hz);
+  RecordProperty("pencil_omega_rad_s", std::to_string(p.omega_rad_s));
+  RecordProperty("pencil_zeta", std::to_string(p.damping_ratio));
+  RecordProperty("identify_omega_rad_s", std::to_string(m.frequency_hz * 2 * std::numbers::pi));
+  RecordProperty("identify_zeta", std::to_string(m.damping_ratio));
+  EXPECT_NEAR(m.frequency_hz, 17.872 / (2 * std::numbers::pi), 0.02 * 2.8444);
+  EXPECT_NEAR(m.damping_ratio, 0.0089, 0.25 * 0.0089) << m.to_string();
 }
 
 // ---- physics ---------------------------------------------------------------------------------
