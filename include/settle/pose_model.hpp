@@ -176,6 +176,15 @@ class PoseModel {
   /// non-finite angle or a negative or non-finite payload.
   [[nodiscard]] virtual ModePrediction predict(const JointPose& pose_rad,
                                                double payload_kg) const = 0;
+  /// Predicts the lowest `count` modes (count ≥ 1), ascending in frequency, the first being
+  /// predict()'s. A model that describes one mode (the quadratic one) returns that mode alone
+  /// whatever `count` is, so callers shape every mode they are given. Throws as predict().
+  [[nodiscard]] virtual std::vector<ModePrediction> predict_modes(const JointPose& pose_rad,
+                                                                  double payload_kg,
+                                                                  std::size_t count) const {
+    (void)count;
+    return {predict(pose_rad, payload_kg)};
+  }
   /// What the model was trained on.
   [[nodiscard]] virtual const TrainingRange& training_range() const = 0;
   /// A copy of the model.
