@@ -19,6 +19,9 @@ namespace settle {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
+/// A mode counts as excited by the stop when its energy A²/(ζf) is at least this share of the
+/// most energetic mode's (extract_calibration()).
+constexpr double kFirstModeEnergyShare = 0.02;
 
 std::string num(double v) {
   std::ostringstream s;
@@ -34,14 +37,15 @@ struct AxisGrid {
   int count;
 };
 
-// Axis 2 over 0–90° (7 positions in the paper), axes 3 and 4 over the 135° spans the CR16
-// reaches without folding onto itself (10 positions each, the paper's count), axis 5 around
-// the flange-down 90° (5 positions). 7·10·10·5 = 3500 before the safety box.
+// Axis 2 over 0–90° (7 positions in the paper), axes 3 and 4 over 135° spans (10 positions
+// each, the paper's count), axis 5 over 0–60° (5 positions). The ranges contain the paper's
+// Table 3 and 5 points (θ2 0–90°, θ3, θ4 0–60°, θ5 0–30°), so that its model and ours are
+// compared where both were calibrated. 7·10·10·5 = 3500 before the safety box.
 std::array<AxisGrid, 4> axes_of(CalibrationGrid grid) {
   if (grid == CalibrationGrid::paper) {
-    return {AxisGrid{0, -15, 7}, AxisGrid{15, 15, 10}, AxisGrid{-60, 15, 10}, AxisGrid{60, 15, 5}};
+    return {AxisGrid{0, 15, 7}, AxisGrid{-45, 15, 10}, AxisGrid{-60, 15, 10}, AxisGrid{0, 15, 5}};
   }
-  return {AxisGrid{0, -30, 4}, AxisGrid{30, 30, 4}, AxisGrid{-45, 45, 3}, AxisGrid{60, 30, 3}};
+  return {AxisGrid{0, 30, 4}, AxisGrid{-30, 30, 5}, AxisGrid{-30, 30, 4}, AxisGrid{0, 30, 3}};
 }
 
 }  // namespace
@@ -92,6 +96,10 @@ void CalibrationOptions::validate() const {
   if (!in(speed_fraction, 0.0, 1.0)) {
     throw InvalidArgument("calibration: speed_fraction " + num(speed_fraction) +
                           " must be in (0, 1]");
+  }
+  if (!(std::isfinite(excitation_deg) && excitation_deg >= 0.0 && excitation_deg <= 30.0)) {
+    throw InvalidArgument("calibration: excitation_deg " + num(excitation_deg) +
+                          " must be in [0, 30]");
   }
   if (chunk_poses == 0) throw InvalidArgument("calibration: chunk_poses must be >= 1");
   identify.validate();
@@ -152,6 +160,52 @@ std::vector<std::pair<std::string, std::size_t>> CalibrationReport::failure_coun
   return {counts.begin(), counts.end()};
 }
 
+std::vector<double> excitation_pose(const Robot& robot, std::span<const double> pose_rad,
+                                    std::size_t index, double excitation_deg,
+                                    const SafetyBox& box) {
+  robot.check_pose(pose_rad, "calibration pose");
+  std::vector<double> pre(pose_rad.begin(), pose_rad.end());
+  if (excitation_deg <= 0.0 || pre.size() < 3) return pre;
+  // The stroke's direction over axes 1–3 is the first mode's participation: a stop after the
+  // motor accelerations s drives mode k with φ_kᵀ M s (φ mass-normalised), so s ∝ the motor
+  // components of M φ₁ excites the first mode most per degree of stroke. A fixed pattern
+  // misses it at many poses (with (+, −, +) 9 % of the coarse grid's stops gave mode 2 or 3).
+  std::array<double, 3> direction{1.0, -1.0, 1.0};
+  try {
+    const ModalAnalysis modal = robot.modes(pose_rad);
+    const Eigen::MatrixXd m = robot.mass_matrix(modal.rest.link_rad);
+    const std::vector<double>& shape = modal.modes.front().joint_shape;
+    const Eigen::VectorXd participation =
+        m * Eigen::Map<const Eigen::VectorXd>(shape.data(), static_cast<Eigen::Index>(shape.size()));
+    double largest = 0.0;
+    for (std::size_t j = 0; j < 3; ++j) {
+      direction[j] = participation(robot.motor_dofs()[j]);
+      largest = std::max(largest, std::abs(direction[j]));
+    }
+    if (largest > 0.0) {
+      for (double& d : direction) d /= largest;
+    } else {
+      direction = {1.0, -1.0, 1.0};
+    }
+  } catch (const NoResult&) {
+    // An unstable equilibrium has no modes to aim at; the fixed pattern still excites the arm.
+  }
+  const double sign = index % 2 == 0 ? 1.0 : -1.0;
+  for (double amplitude = excitation_deg * kDeg; amplitude >= excitation_deg * kDeg / 8;
+       amplitude /= 2) {
+    for (double s : {sign, -sign}) {
+      bool inside = true;
+      for (std::size_t j = 0; j < 3; ++j) {
+        pre[j] = pose_rad[j] + s * direction[j] * amplitude;
+        inside = inside && pre[j] >= robot.limits()[j].lower_rad &&
+                 pre[j] <= robot.limits()[j].upper_rad;
+      }
+      if (inside && box.contains(robot.flange_pose(pre).position_m)) return pre;
+    }
+  }
+  return {pose_rad.begin(), pose_rad.end()};
+}
+
 JointCommand calibration_command(const Robot& robot, std::span<const double> start_rad,
                                  std::span<const std::vector<double>> poses_rad,
                                  const CalibrationOptions& options) {
@@ -161,8 +215,16 @@ JointCommand calibration_command(const Robot& robot, std::span<const double> sta
   robot.check_pose(start_rad, "calibration start pose");
   for (std::size_t i = 0; i < poses_rad.size(); ++i) {
     robot.check_pose(poses_rad[i], "calibration pose " + std::to_string(i));
+    std::vector<double> pre =
+        excitation_pose(robot, poses_rad[i], i, options.excitation_deg, options.box);
+    if (pre != poses_rad[i]) {
+      request.waypoints_rad.push_back(std::move(pre));
+      request.dwells_s.push_back(0.0);
+    }
     request.waypoints_rad.push_back(poses_rad[i]);
+    request.dwells_s.push_back(options.settle_s);
   }
+  request.dwells_s.pop_back();  // the last pose ends the path
   JointLimits& lim = request.limits;
   lim = JointLimits{};
   for (std::size_t j = 0; j < n; ++j) {
@@ -174,8 +236,10 @@ JointCommand calibration_command(const Robot& robot, std::span<const double> sta
     lim.position_min_rad.push_back(l.lower_rad);
     lim.position_max_rad.push_back(l.upper_rad);
   }
+  // S-curve, not trapezoid: the trapezoid's acceleration steps excite amplitudes at which the
+  // harmonic drives' stiffness segments shift the frequency (coarse grid: median error against
+  // the linear modes 0.9 % instead of 0.06 %).
   request.profile = Profile::scurve;
-  request.dwell_s = options.settle_s;
   const PlannedPath path = plan_path(request);
   const JointTrajectory sampled = resample(path.trajectory, options.command_rate_hz);
   return JointCommand{sampled.time_s, sampled.positions_rad};
@@ -230,10 +294,19 @@ CalibrationReport extract_calibration(std::span<const double> time_s,
         reason = std::string(to_string(r.status)) + ": " + r.message;
       } else {
         // The first mode: the lowest frequency among the modes that carry a real share of the
-        // response (a weak low line can be noise; a strong high one is a wrist mode).
+        // decay's energy (a weak low line can be noise; a strong high one is a wrist mode).
+        // Energy, not amplitude: a mode's energy in the record is ∝ A²/(ζω), and the fit of a
+        // decay whose frequency drifts with amplitude (the harmonic drive's stiffness segments)
+        // adds heavily damped components of large initial amplitude and little energy.
+        auto energy = [](const IdentifiedMode& m) {
+          const double decay = std::max(m.damping_ratio, 1e-4) * m.frequency_hz;
+          return m.amplitude * m.amplitude / decay;
+        };
+        double largest = 0.0;
+        for (const IdentifiedMode& m : r.modes) largest = std::max(largest, energy(m));
         const IdentifiedMode* best = nullptr;
         for (const IdentifiedMode& m : r.modes) {
-          if (m.amplitude < 0.1 * r.modes.front().amplitude) continue;
+          if (energy(m) < kFirstModeEnergyShare * largest) continue;
           if (best == nullptr || m.frequency_hz < best->frequency_hz) best = &m;
         }
         if (best->damping_ratio < 0.0 || best->damping_ratio >= 1.0) {
@@ -336,7 +409,8 @@ CalibrationDataset calibrate_on_twin(const RobotDescription& robot,
 
 CalibrationDataset calibrate_on_twin(const RobotDescription& robot,
                                      const CalibrationOptions& options) {
-  return calibrate_on_twin(robot, plan_calibration_poses(robot, options.grid), options);
+  return calibrate_on_twin(robot, plan_calibration_poses(robot, options.grid, options.box),
+                           options);
 }
 
 CalibrationReport calibration_report_from_log(const CsvTable& log, double payload_kg,

@@ -208,32 +208,41 @@ double reduction(const MoveMetrics& unshaped, const MoveMetrics& shaped) {
 }
 
 const std::vector<std::string>& evaluation_shaper_names() {
-  static const std::vector<std::string> names{"none", "zv", "zvd", "ei", "si"};
+  static const std::vector<std::string> names{"none", "zv", "zvd", "ei", "ei2", "si"};
   return names;
 }
 
-std::vector<Shaper> evaluation_shapers(const ModePrediction& prediction, double command_rate_hz) {
-  const Mode mode = prediction.mode();
-  mode.validate("predicted mode");
+std::vector<Shaper> evaluation_shapers(std::span<const ModePrediction> predictions,
+                                       double command_rate_hz) {
+  require(!predictions.empty(), "evaluation shapers: no predicted mode to design for");
+  std::vector<Mode> modes;
+  // Robust SI over the model's ±2σ band of each mode; never narrower than ±0.5 % in f and
+  // ±0.001 in ζ. One relative half-width for all modes (the widest), one damping range.
+  double band_fraction = 0.005, zeta_lo = 1.0, zeta_hi = 0.0;
+  for (const ModePrediction& p : predictions) {
+    const Mode mode = p.mode();
+    mode.validate("predicted mode");
+    modes.push_back(mode);
+    band_fraction = std::max(band_fraction, 2.0 * p.frequency_std_hz / mode.frequency_hz);
+    const double hz = std::max(2.0 * p.damping_std, 0.001);
+    zeta_lo = std::min(zeta_lo, std::max(0.0, mode.damping_ratio - hz));
+    zeta_hi = std::max(zeta_hi, std::min(0.5, mode.damping_ratio + hz));
+  }
   std::vector<Shaper> out;
-  for (ShaperKind kind : {ShaperKind::zv, ShaperKind::zvd, ShaperKind::ei}) {
+  for (ShaperKind kind : {ShaperKind::zv, ShaperKind::zvd, ShaperKind::ei, ShaperKind::ei2}) {
     DesignRequest r;
     r.kind = kind;
-    r.modes = {mode};
+    r.modes = modes;
     r.sample_rate_hz = command_rate_hz;
     out.push_back(design(r));
   }
-  // Robust SI over the model's ±2σ band; never narrower than ±0.5 % in f and ±0.001 in ζ.
-  const double hf = std::max(2.0 * prediction.frequency_std_hz, 0.005 * mode.frequency_hz);
-  const double hz = std::max(2.0 * prediction.damping_std, 0.001);
   DesignRequest r;
   r.kind = ShaperKind::si;
-  r.modes = {mode};
+  r.modes = modes;
   r.sample_rate_hz = command_rate_hz;
-  r.band_hz =
-      Range{std::max(mode.frequency_hz - hf, 0.05 * mode.frequency_hz), mode.frequency_hz + hf};
-  r.damping_range =
-      Range{std::max(0.0, mode.damping_ratio - hz), std::min(0.5, mode.damping_ratio + hz)};
+  // At most ±50 %: a wider band is no longer a design for these modes (and its LP grows).
+  r.si_band_fraction = std::min(band_fraction, 0.5);
+  r.damping_range = Range{zeta_lo, zeta_hi};
   out.push_back(design(r));
   return out;
 }
@@ -250,6 +259,8 @@ void EvaluationOptions::validate() const {
   require(std::isfinite(max_flange_reach_m) && max_flange_reach_m > 0,
           "maximum flange reach " + num(max_flange_reach_m) + " m must be > 0");
   require(threads <= 1024, "threads " + std::to_string(threads) + " must be in [0, 1024]");
+  require(modes >= 1 && modes <= 4,
+          "number of shaped modes " + std::to_string(modes) + " must be in [1, 4]");
   move.validate();
 }
 
@@ -323,12 +334,13 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
         const Robot robot(description, default_payload(description, c.move.payload_kg));
         JointPose target{};
         std::copy(c.move.to_rad.begin(), c.move.to_rad.end(), target.begin());
-        c.prediction = model.predict(target, c.move.payload_kg);
+        c.shaped_modes = model.predict_modes(target, c.move.payload_kg, options.modes);
+        c.prediction = c.shaped_modes.front();
         c.truth = robot.modes(c.move.to_rad).modes.front().to_mode();
         MoveOptions mo = options.move;
         mo.seed = options.seed + 7919 * (i + 1);
         c.runs = compare_shapers(robot, c.move,
-                                 evaluation_shapers(c.prediction, mo.command_rate_hz), mo);
+                                 evaluation_shapers(c.shaped_modes, mo.command_rate_hz), mo);
       } catch (...) {
         const std::lock_guard lock(mutex);
         if (!failure) failure = std::current_exception();

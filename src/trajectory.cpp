@@ -852,7 +852,8 @@ Profile parse_profile(std::string_view name) {
 std::string PathRequest::to_string() const {
   return "PathRequest{" + list(waypoints_rad) + ", " + limits.to_string() +
          ", Profile::" + std::string(settle::to_string(profile)) + ", " + format_number(dwell_s) +
-         ", " + format_number(start_time_s) + ", " + list(joint_names) + "}";
+         ", " + list(dwells_s) + ", " + format_number(start_time_s) + ", " + list(joint_names) +
+         "}";
 }
 
 PlannedPath plan_path(const PathRequest& r) {
@@ -895,6 +896,20 @@ PlannedPath plan_path(const PathRequest& r) {
   if (!std::isfinite(r.dwell_s) || r.dwell_s < 0.0) {
     throw InvalidArgument("dwell " + format_number(r.dwell_s) + " s must be finite and ≥ 0");
   }
+  if (!r.dwells_s.empty() && r.dwells_s.size() + 2 != r.waypoints_rad.size()) {
+    throw InvalidArgument(std::to_string(r.dwells_s.size()) + " dwells for " +
+                          std::to_string(r.waypoints_rad.size()) +
+                          " waypoints; one per intermediate waypoint (" +
+                          std::to_string(r.waypoints_rad.size() - 2) + ") is needed");
+  }
+  for (std::size_t w = 0; w < r.dwells_s.size(); ++w) {
+    if (!std::isfinite(r.dwells_s[w]) || r.dwells_s[w] < 0.0) {
+      throw InvalidArgument("dwell " + format_number(r.dwells_s[w]) + " s at waypoint " +
+                            std::to_string(w + 1) + " must be finite and ≥ 0");
+    }
+  }
+  // Rest at the waypoint a move starts from (move mv > 0 starts at intermediate waypoint mv).
+  auto dwell_before = [&](std::size_t mv) { return r.dwells_s.empty() ? r.dwell_s : r.dwells_s[mv - 1]; };
   if (!std::isfinite(r.start_time_s)) {
     throw InvalidArgument("start time " + format_number(r.start_time_s) + " s must be finite");
   }
@@ -920,7 +935,7 @@ PlannedPath plan_path(const PathRequest& r) {
       if (r.profile == Profile::scurve) jmax = std::min(jmax, r.limits.jerk_rad_s3[j] / dist);
     }
     if (vmax < kInf) profiles[mv] = normalised_profile(r.profile, vmax, amax, jmax);
-    if (mv > 0) t += r.dwell_s;
+    if (mv > 0) t += dwell_before(mv);
     out.departure_times_s.push_back(t);
     t += profiles[mv].duration;
     out.arrival_times_s.push_back(t);
@@ -963,7 +978,7 @@ PlannedPath plan_path(const PathRequest& r) {
       }
     }
     const bool last = mv + 1 == moves;
-    const bool rests = last || r.dwell_s > 0.0;
+    const bool rests = last || dwell_before(mv + 1) > 0.0;
     double end_accel = 0.0;
     if (!prof.pieces.empty() && !prof.smooth && last) {
       const Piece& pc = prof.pieces.back();

@@ -17,7 +17,7 @@ import json, sys
 r = json.load(open(sys.argv[1]))
 assert len(r["rig"]["table1"]) == 4
 assert len(r["table5"]) == 10
-assert set(r["evaluation"]["shapers"]) == {"none", "zv", "zvd", "ei", "si"}
+assert set(r["evaluation"]["shapers"]) == {"none", "zv", "zvd", "ei", "ei2", "si"}
 PY
 
 "$settle" evaluate --robot cr16 --model "$tmp/demo/model.json" --poses 2 --seed 3 \
@@ -25,7 +25,7 @@ PY
 /usr/bin/python3 - "$tmp/eval.json" <<'PY' || fail "evaluate JSON malformed"
 import json, sys
 r = json.load(open(sys.argv[1]))
-for k in ("none", "zv", "zvd", "ei", "si"):
+for k in ("none", "zv", "zvd", "ei", "ei2", "si"):
     s = r["shapers"][k]
     for f in ("median_reduction", "p10_reduction", "median_delay_s", "median_settle_s"):
         assert f in s, (k, f)

@@ -52,8 +52,21 @@ TEST(Calibration, PaperGridFixesAxes1And6AndStaysInLimitsAndBox) {
   EXPECT_LE(coarse.size(), 200u);
 }
 
+// The CR16 with every joint linear at its catalog stiffness K₃: its free decays are exactly
+// the linear modes, so the calibration pipeline (stops, excitation, identification, mode
+// choice) can be held to the modal truth. With the catalog's three-segment law a decay's
+// frequency and damping drift with its amplitude (docs/calibration.md).
+RobotDescription linear_cr16() {
+  RobotDescription d = read_robot_description("cr16");
+  for (ElasticJointSpec& j : d.joints) {
+    j.stiffness.law = StiffnessLaw::linear;
+    j.stiffness.stiffness_nm_per_rad.fill(j.stiffness.stiffness_nm_per_rad[2]);
+  }
+  return d;
+}
+
 TEST(Calibration, TwinRunReproducesTheModalTruth) {
-  const RobotDescription d = read_robot_description("cr16");
+  const RobotDescription d = linear_cr16();
   const auto grid = plan_calibration_poses(d, CalibrationGrid::coarse);
   std::mt19937_64 rng(test::seed());
   std::vector<std::vector<double>> poses;
@@ -63,7 +76,7 @@ TEST(Calibration, TwinRunReproducesTheModalTruth) {
   const CalibrationOptions o = fast_options();
   const CalibrationReport r = run_calibration_on_twin(d, poses, o);
   ASSERT_EQ(r.dataset.samples.size(), poses.size());
-  const Robot robot = load_robot("cr16", 8.0);
+  const Robot robot(d, default_payload(d, 8.0));
   for (std::size_t i = 0; i < poses.size(); ++i) {
     const CalibrationSample& s = r.dataset.samples[i];
     ASSERT_EQ(s.status, SampleStatus::identified) << r.reasons[i];
@@ -73,6 +86,40 @@ TEST(Calibration, TwinRunReproducesTheModalTruth) {
     EXPECT_NEAR(s.frequency_hz, truth.frequency_hz, 0.02 * truth.frequency_hz) << "pose " << i;
     EXPECT_NEAR(s.damping_ratio, truth.damping_ratio, 0.3 * truth.damping_ratio) << "pose " << i;
   }
+}
+
+TEST(Calibration, ExcitationStrokeAimsAtTheFirstModeInsideLimitsAndBox) {
+  const RobotDescription d = read_robot_description("cr16");
+  const Robot robot(d, default_payload(d, 8.0));
+  const SafetyBox box;
+  const auto grid = plan_calibration_poses(d, CalibrationGrid::coarse);
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < grid.size(); ++i) {
+    const std::vector<double> pre = excitation_pose(robot, grid[i], i, 10.0, box);
+    ASSERT_EQ(pre.size(), 6u);
+    EXPECT_NO_THROW(robot.check_pose(pre));
+    EXPECT_TRUE(box.contains(robot.flange_pose(pre).position_m));
+    for (std::size_t j = 3; j < 6; ++j) EXPECT_EQ(pre[j], grid[i][j]);  // the wrist stays
+    double largest = 0.0;
+    for (std::size_t j = 0; j < 3; ++j) largest = std::max(largest, std::abs(pre[j] - grid[i][j]));
+    if (largest == 0.0) continue;
+    ++moved;
+    EXPECT_LE(largest, 10.0 * kDeg + 1e-12);
+    // The stroke is parallel to the motor components of M φ₁: it drives the first mode.
+    const ModalAnalysis modal = robot.modes(grid[i]);
+    const Eigen::VectorXd p =
+        robot.mass_matrix(modal.rest.link_rad) *
+        Eigen::Map<const Eigen::VectorXd>(modal.modes[0].joint_shape.data(), 6);
+    Eigen::Vector3d stroke, aim;
+    for (int j = 0; j < 3; ++j) {
+      stroke(j) = pre[j] - grid[i][j];
+      aim(j) = p(robot.motor_dofs()[j]);
+    }
+    EXPECT_NEAR(std::abs(stroke.normalized().dot(aim.normalized())), 1.0, 1e-9) << "pose " << i;
+  }
+  EXPECT_GT(moved, grid.size() * 9 / 10);
+  // No stroke: the pose itself.
+  EXPECT_EQ(excitation_pose(robot, grid[0], 0, 0.0, box), grid[0]);
 }
 
 TEST(Calibration, LogPathEqualsTwinPath) {
@@ -156,6 +203,11 @@ TEST(Calibration, BadInput) {
   EXPECT_THROW(calibrate_on_twin(d, {{0, 0, 3.0, 0, 0, 0}}, o), InvalidArgument);  // J3 > 160°
   o.settle_s = 0.0;
   EXPECT_THROW(calibrate_on_twin(d, {grid[0]}, o), InvalidArgument);
+  o = fast_options();
+  for (double bad : {-1.0, 31.0, std::nan("")}) {
+    o.excitation_deg = bad;
+    EXPECT_THROW(calibrate_on_twin(d, {grid[0]}, o), InvalidArgument) << bad;
+  }
   const CsvTable no_acc =
       parse_csv("time_s,q1,q2,q3,q4,q5,q6,acc_x,acc_y\n0,0,0,0,0,0,0,0,0\n", "t");
   EXPECT_THROW(calibrate_from_log(no_acc, 0.0), InvalidData);

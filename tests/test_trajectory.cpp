@@ -379,6 +379,23 @@ TEST(Plan, PathStopsAtEveryWaypoint) {
   const PlannedPath p = plan_path(r);
   EXPECT_EQ(p.departure_times_s[1], p.arrival_times_s[0]);
   EXPECT_EQ(evaluate(p.trajectory, p.arrival_times_s[0]).velocity_rad_s[2], 0.0);
+  // Per-waypoint dwells: pass the first intermediate waypoint, rest 0.4 s at the second.
+  {
+    PathRequest d = r;
+    d.waypoints_rad.push_back({0, 0, 0, 0, 0, 0});
+    d.dwell_s = 5.0;  // overridden
+    d.dwells_s = {0.0, 0.4};
+    const PlannedPath q = plan_path(d);
+    ASSERT_EQ(q.departure_times_s.size(), 3u);
+    EXPECT_EQ(q.departure_times_s[1], q.arrival_times_s[0]);
+    EXPECT_NEAR(q.departure_times_s[2] - q.arrival_times_s[1], 0.4, 1e-12);
+    EXPECT_EQ(evaluate(q.trajectory, q.arrival_times_s[0]).velocity_rad_s[2], 0.0);
+    EXPECT_EQ(evaluate(q.trajectory, q.arrival_times_s[1] + 0.2).position_rad[2], 0.1);
+    d.dwells_s = {0.1};
+    EXPECT_THROW(plan_path(d), InvalidArgument);
+    d.dwells_s = {0.1, -0.1};
+    EXPECT_THROW(plan_path(d), InvalidArgument);
+  }
   // A move between equal waypoints takes no time.
   r.waypoints_rad = {{0.1}, {0.1}};
   r.limits = one_joint(1, 1, 1);
@@ -458,8 +475,8 @@ TEST(Trajectory, ToStringReproducesTheValue) {
   r.waypoints_rad = {{0.0}, {1.0}};
   r.limits = one_joint(1, 2, 3);
   EXPECT_EQ(r.to_string(),
-            "PathRequest{{{0}, {1}}, JointLimits{{1}, {2}, {3}, {}, {}}, Profile::scurve, 0, 0, "
-            "{}}");
+            "PathRequest{{{0}, {1}}, JointLimits{{1}, {2}, {3}, {}, {}}, Profile::scurve, 0, {}, "
+            "0, {}}");
   const PlannedPath p = plan_path(r);
   EXPECT_EQ(p.to_string().rfind("PlannedPath{make_trajectory(", 0), 0u);
   EXPECT_NE(shape(t, zv(Mode{2.0, 0.0})).to_string().find("MotionPeaks{"), std::string::npos);

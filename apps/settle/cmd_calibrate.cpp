@@ -28,6 +28,7 @@ struct CalibrateArgs {
   double command_rate_hz = 1000.0;
   double accel_rate_hz = 26667.0;
   double settle_s = 1.5;
+  double excitation_deg = 10.0;
   bool list_poses = false;
   std::string poses;
   std::string output;
@@ -83,6 +84,9 @@ void register_calibrate(CLI::App& app) {
   cmd->add_option("--accel-rate-hz", a->accel_rate_hz, "Accelerometer sample rate [Hz]")
       ->capture_default_str();
   cmd->add_option("--settle-s", a->settle_s, "Rest after each stop [s]")->capture_default_str();
+  cmd->add_option("--excitation-deg", a->excitation_deg,
+                  "Approach each pose from one offset by this on axes 1-3 [deg] (0: none)")
+      ->capture_default_str();
   cmd->add_flag("--list-poses", a->list_poses,
                 "Write the planned grid (q1_deg..q6_deg) instead of running it");
   cmd->add_option("--poses", a->poses,
@@ -136,6 +140,7 @@ void register_calibrate(CLI::App& app) {
       options.command_rate_hz = a->command_rate_hz;
       options.accel_rate_hz = a->accel_rate_hz;
       options.settle_s = a->settle_s;
+      options.excitation_deg = a->excitation_deg;
       if (isatty(STDERR_FILENO)) options.progress = draw_progress;
       report = run_calibration_on_twin(robot, poses, options);
     }

@@ -18,6 +18,7 @@
 
 #include "cli.hpp"
 #include "evaluation_output.hpp"
+#include "settle/calibration.hpp"
 #include "settle/error.hpp"
 #include "settle/evaluation.hpp"
 #include "settle/identify.hpp"
@@ -117,46 +118,6 @@ Plot sensitivity_plot(const std::string& title, const std::vector<Shaper>& shape
   p.y_min = 0;
   p.y_max = 100;
   return p;
-}
-
-// A dataset of the twin's modal truth on a grid (stand-in for the calibration on the twin,
-// see the report): first-mode frequency and damping of Robot::modes() at every grid pose.
-CalibrationDataset truth_grid(const RobotDescription& d, bool quick, std::size_t threads) {
-  std::vector<double> payloads = quick ? std::vector<double>{0, 16} : std::vector<double>{0, 8, 16};
-  const double step = quick ? 30 : 15;
-  struct Item {
-    JointPose q;
-    double m;
-  };
-  std::vector<Item> items;
-  for (double m : payloads)
-    for (double a2 = 0; a2 <= 90 + 1e-9; a2 += step)
-      for (double a3 = 0; a3 <= 90 + 1e-9; a3 += step)
-        for (double a4 = 0; a4 <= 90 + 1e-9; a4 += 2 * step)
-          for (double a5 = 0; a5 <= 90 + 1e-9; a5 += 2 * step)
-            items.push_back({{0, a2 * kDeg, a3 * kDeg, a4 * kDeg, a5 * kDeg, 0}, m});
-  CalibrationDataset ds;
-  ds.samples.resize(items.size());
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    std::vector<std::unique_ptr<Robot>> robots;
-    for (double m : payloads) robots.push_back(std::make_unique<Robot>(d, default_payload(d, m)));
-    for (std::size_t i; (i = next++) < items.size();) {
-      const std::size_t r = static_cast<std::size_t>(
-          std::find(payloads.begin(), payloads.end(), items[i].m) - payloads.begin());
-      const ElasticMode m =
-          robots[r]->modes(std::vector<double>(items[i].q.begin(), items[i].q.end())).modes.front();
-      CalibrationSample& s = ds.samples[i];
-      s.pose_rad = items[i].q;
-      s.payload_kg = items[i].m;
-      s.frequency_hz = m.frequency_hz;
-      s.damping_ratio = m.damping_ratio;
-    }
-  };
-  std::vector<std::thread> pool;
-  for (std::size_t k = 0; k < threads; ++k) pool.emplace_back(work);
-  for (auto& t : pool) t.join();
-  return ds;
 }
 
 std::string table_row(const std::vector<std::string>& cells) {
@@ -269,17 +230,38 @@ void run_demo(const DemoArgs& args) {
                            rig_shapers, rig_mode));
 
   // ---- (b) CR16: pose model, Tables 3, 4, 5 -------------------------------------------------
-  say("\n== (b) CR16: pose model from the twin's modal truth on the grid ==\n");
+  say("\n== (b) CR16: calibration on the twin (coarse grid), quadratic pose model ==\n");
   const RobotDescription cr = read_robot_description("cr16");
-  const CalibrationDataset ds = truth_grid(cr, args.quick, threads);
+  CalibrationOptions co;
+  co.grid = CalibrationGrid::coarse;
+  co.payloads_kg = args.quick ? std::vector<double>{0, 16} : std::vector<double>{0, 8, 16};
+  co.threads = static_cast<unsigned>(threads);
+  co.progress = terminal_progress("calibrate");
+  const auto tc0 = std::chrono::steady_clock::now();
+  const CalibrationReport cal =
+      run_calibration_on_twin(cr, plan_calibration_poses(cr, co.grid, co.box), co);
+  const double cal_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count();
+  const CalibrationDataset& ds = cal.dataset;
+  write_file_atomic(std::filesystem::path(args.out) / "calibration.csv",
+                    format_calibration_dataset(ds));
   const QuadraticPoseModel model = fit_quadratic(ds);
-  write_pose_model(std::filesystem::path(args.out) / "model.json", model, std::nullopt);
+  const CrossValidationResult cv = cross_validate(ds, quadratic_fitter());
+  write_pose_model(std::filesystem::path(args.out) / "model.json", model, cv.summary);
   std::snprintf(line, sizeof line,
-                "grid: %zu poses (J2, J3 every %g deg, J4, J5 every %g deg over 0-90, payloads "
-                "%s kg); quadratic model (log targets) -> %s/model.json\n",
-                ds.samples.size(), args.quick ? 30.0 : 15.0, args.quick ? 60.0 : 30.0,
-                args.quick ? "0,16" : "0,8,16", args.out.c_str());
+                "calibration: %zu stops (%zu identified) at payloads %s kg in %.1f s -> "
+                "%s/calibration.csv\nquadratic model (log targets, rank %zu of 36): 5-fold CV "
+                "frequency error median %.2f %%, P95 %.2f %% -> %s/model.json\n",
+                ds.samples.size(), ds.identified_count(), args.quick ? "0,16" : "0,8,16", cal_s,
+                args.out.c_str(), model.rank(), 100 * cv.summary.errors.frequency.median,
+                100 * cv.summary.errors.frequency.p95, args.out.c_str());
   say(line);
+  results["calibration"] = {{"grid", "coarse"},
+                            {"stops", ds.samples.size()},
+                            {"identified", ds.identified_count()},
+                            {"seconds", cal_s},
+                            {"cv_frequency_median", cv.summary.errors.frequency.median},
+                            {"cv_frequency_p95", cv.summary.errors.frequency.p95},
+                            {"cv_damping_median", cv.summary.errors.damping.median}};
   say("Table 3   pose q2..q5 [deg]  m   w_pred  w_true  err%  | paper err%   z_pred   z_true   "
       "err%  | paper err%\n");
   nlohmann::ordered_json t3 = nlohmann::ordered_json::array();
@@ -345,8 +327,8 @@ void run_demo(const DemoArgs& args) {
         try {
           const PaperPoint& p = kPaperPoints[i];
           const Robot robot(cr, default_payload(cr, p.payload_kg));
-          std::vector<Shaper> s = evaluation_shapers(preds[i], cr_o.command_rate_hz);
-          s.pop_back();  // the paper's three: ZV, ZVD, EI
+          std::vector<Shaper> s = evaluation_shapers({&preds[i], 1}, cr_o.command_rate_hz);
+          s.resize(3);  // the paper's three: ZV, ZVD, EI
           MoveOptions o = cr_o;
           o.seed += i;
           t5runs[i] = compare_shapers(robot, move_to(pose_of(p), p.payload_kg), s, o);
@@ -426,11 +408,16 @@ void run_demo(const DemoArgs& args) {
   results["table5"] = t5;
 
   html +=
-      "<h2>(b) CR16 — pose model (Table 3)</h2>\n<p>Quadratic model (log targets) fitted "
-      "to the twin's first mode at " +
+      "<h2>(b) CR16 — calibration and pose model (Table 3)</h2>\n<p>Calibration on the twin: " +
       std::to_string(ds.samples.size()) +
-      " grid poses; predictions at the paper's points against the twin's modal truth.</p>"
-      "\n<table>" +
+      " stops of one long motion over the coarse grid (each approached by an excitation stroke "
+      "of axes 1–3), identified from the noisy 26.7 kHz accelerometer (" +
+      std::to_string(ds.identified_count()) +
+      " identified); the quadratic model (log targets) fitted to them by least squares (5-fold "
+      "CV frequency error median " +
+      fmt("%.2f %%", 100 * cv.summary.errors.frequency.median) + ", P95 " +
+      fmt("%.2f %%", 100 * cv.summary.errors.frequency.p95) +
+      "). Predictions at the paper's points against the twin's modal truth.</p>\n<table>" +
       t3h + "</table>\n<h2>CR16 — one pose (Table 4)</h2>\n<table>" + t4h + "</table>\n" +
       render_svg(traces_plot("CR16 at 0/30/0/0/0/0°, 8 kg: residual acceleration", t4)) +
       render_svg(sensitivity_plot("CR16 shapers (Table 4 pose): sensitivity", t5shapers[t4i],
@@ -499,8 +486,8 @@ void run_demo(const DemoArgs& args) {
       "</style></head><body>\n<h1>settle demo: the paper's experiments on the digital twin</h1>"
       "\n<p>Residual = |a − a_rest| of the TCP accelerometer (1 ms block average) after the "
       "commanded motion ends; times from the end of the unshaped command. Paper numbers from "
-      "its Tables 1, 3, 4, 5. Pose model fitted to the twin's modal truth on the grid "
-      "(calibration on the twin not yet wired in).</p>\n" +
+      "its Tables 1, 3, 4, 5. The pose model is fitted to the calibration run's identified "
+      "stops, as on a real arm; the twin's modal truth is used only to score it.</p>\n" +
       html + "<p>" + html_escape(fmt("Wall time %.1f s.", wall)) + "</p>\n</body></html>\n";
   write_file_atomic(std::filesystem::path(args.out) / "report.html", page);
   write_file_atomic(std::filesystem::path(args.out) / "results.json", results.dump(2) + "\n");

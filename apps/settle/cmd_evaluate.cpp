@@ -1,5 +1,5 @@
-// settle evaluate: random rest-to-rest moves on the twin, unshaped and with ZV, ZVD, EI and a
-// robust SI designed from a pose model, measured from the TCP accelerometer.
+// settle evaluate: random rest-to-rest moves on the twin, unshaped and with ZV, ZVD, EI, EI2 and
+// a robust SI designed from a pose model, measured from the TCP accelerometer.
 
 #include <unistd.h>
 
@@ -26,6 +26,7 @@ struct EvaluateArgs {
   double command_rate_hz = 500.0;
   double record_s = 5.0;
   std::size_t threads = 0;
+  std::size_t modes = 2;
   Format format = Format::text;
 };
 
@@ -59,7 +60,7 @@ std::string evaluation_text(const EvaluationResult& r) {
   const auto& names = evaluation_shaper_names();
   std::string out =
       "  #   q1     q2     q3     q4     q5     q6  [deg]   m[kg]  f_pred  f_true [Hz]  "
-      "peak0[m/s2]   ZV%    ZVD%    EI%    SI%\n";
+      "peak0[m/s2]   ZV%    ZVD%    EI%   EI2%    SI%\n";
   char line[256];
   for (std::size_t i = 0; i < r.cases.size(); ++i) {
     const EvaluationCase& c = r.cases[i];
@@ -118,6 +119,10 @@ nlohmann::ordered_json evaluation_json(const EvaluationResult& r) {
                        {"extrapolated", c.prediction.extrapolated}};
     cj["truth"] = {{"frequency_hz", c.truth.frequency_hz},
                    {"damping_ratio", c.truth.damping_ratio}};
+    cj["shaped_modes"] = nlohmann::ordered_json::array();
+    for (const ModePrediction& p : c.shaped_modes)
+      cj["shaped_modes"].push_back(
+          {{"frequency_hz", p.frequency_hz}, {"damping_ratio", p.damping_ratio}});
     cj["runs"] = nlohmann::ordered_json::object();
     for (const MoveMetrics& m : c.runs) cj["runs"][m.shaper] = metrics_json(m, c.runs.front());
     j["cases"].push_back(cj);
@@ -129,8 +134,8 @@ void register_evaluate(CLI::App& app) {
   auto args = std::make_shared<EvaluateArgs>();
   auto* cmd = app.add_subcommand(
       "evaluate",
-      "Random moves on the twin, unshaped and with ZV, ZVD, EI and robust SI designed from a "
-      "pose model: reduction of the peak residual acceleration, delay, settle time");
+      "Random moves on the twin, unshaped and with ZV, ZVD, EI, EI2 and robust SI designed from "
+      "a pose model: reduction of the peak residual acceleration, delay, settle time");
   cmd->add_option("--robot", args->robot, "Robot description (six-axis): name or JSON path")
       ->capture_default_str();
   cmd->add_option("--model", args->model, "Pose model file (settle fit -o MODEL.json)")->required();
@@ -145,6 +150,9 @@ void register_evaluate(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
       ->capture_default_str();
+  cmd->add_option("--modes", args->modes,
+                  "Modes the shapers cancel, in [1, 4] (a quadratic model predicts one)")
+      ->capture_default_str();
   add_format_option(*cmd, args->format);
   cmd->callback([args] {
     const PoseModelFile file = read_pose_model(args->model);
@@ -152,6 +160,7 @@ void register_evaluate(CLI::App& app) {
     o.poses = args->poses;
     o.seed = args->seed;
     o.threads = args->threads;
+    o.modes = args->modes;
     o.move.command_rate_hz = args->command_rate_hz;
     o.move.record_s = args->record_s;
     o.move.keep_trace = false;

@@ -77,6 +77,16 @@ struct CalibrationOptions {
   /// reaches that speed in 0.25 s and the jerk that acceleration in 0.05 s (cr16_limits()'s
   /// ratios), which excites the first mode at every stop.
   double speed_fraction = 0.5;
+  /// Amplitude of the excitation stroke [deg], in [0, 30]. Every pose is approached from a
+  /// pre-pose offset by this on axes 1, 2 and 3 (signs +, −, + on even stops and the opposite
+  /// on odd ones; flipped, then halved, where the pre-pose would leave the limits or the box),
+  /// passed without resting: the move that ends at each stop swings base, shoulder and elbow
+  /// and so excites the arm's low modes whatever the grid's step was. A wrist-only step barely
+  /// does (with 0, 23 % of the coarse grid's stops at 0 kg had no decaying mode and 19 % gave
+  /// the second mode). 0: each pose is approached straight from the previous one.
+  double excitation_deg = 10.0;
+  /// The safety box the grid is planned in and the pre-poses must stay inside.
+  SafetyBox box;
   /// Poses per simulated chunk (each chunk is one motion from the pose before it), ≥ 1. Fixed,
   /// so results do not depend on the thread count.
   std::size_t chunk_poses = 12;
@@ -93,7 +103,7 @@ std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& 
 /// Poses [rad] of the grid (issue 6: axis 2 at 7 positions over 0–90°, axes 3, 4, 5 in 15°
 /// steps over usable ranges, axes 1 and 6 fixed at the home pose, poses whose flange leaves
 /// the default SafetyBox by forward kinematics dropped), in serpentine order so consecutive
-/// poses differ in one axis by one step. paper ≈ 2300 poses; coarse ≈ 150. Throws
+/// poses differ in one axis by one step. paper ≈ 2500 poses; coarse ≈ 160. Throws
 /// InvalidData for a robot that is not six-axis.
 std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& robot,
                                                         CalibrationGrid grid);
@@ -110,11 +120,19 @@ struct CalibrationReport {
 };
 
 /// The commanded motion of one chunk: a rest-to-rest S-curve path from `start_rad` through
-/// every pose, resting options.settle_s at each, sampled at options.command_rate_hz. Throws
-/// InvalidArgument for poses outside the limits.
+/// every pose, each approached from its excitation pre-pose (excitation_pose()), resting
+/// options.settle_s at each pose, sampled at options.command_rate_hz. Throws InvalidArgument
+/// for poses outside the limits.
 JointCommand calibration_command(const Robot& robot, std::span<const double> start_rad,
                                  std::span<const std::vector<double>> poses_rad,
                                  const CalibrationOptions& options);
+
+/// The pre-pose stop `index` at `pose_rad` is approached from (CalibrationOptions::
+/// excitation_deg): inside the limits and, by the rigid forward kinematics, inside `box`;
+/// `pose_rad` itself when no offset of axes 1–3 down to an eighth of the amplitude fits.
+std::vector<double> excitation_pose(const Robot& robot, std::span<const double> pose_rad,
+                                    std::size_t index, double excitation_deg,
+                                    const SafetyBox& box);
 
 /// The twin settings of a calibration run with the given noise seed.
 TwinConfig calibration_twin_config(const CalibrationOptions& options, std::uint64_t seed);
@@ -122,7 +140,8 @@ TwinConfig calibration_twin_config(const CalibrationOptions& options, std::uint6
 /// The extraction shared by the twin and recorded logs: find_stops on the joint commands,
 /// identify_principal on acc x, y, z over each stop's rest, one sample per stop. The stop's
 /// pose is the command in the middle of its rest; the sample's mode is the lowest-frequency
-/// identified mode carrying at least 10 % of the dominant amplitude; quality is the fit's r².
+/// identified mode carrying at least 10 % of the most energetic mode's energy A²/(ζf);
+/// quality is the fit's r².
 CalibrationReport extract_calibration(std::span<const double> time_s,
                                       std::span<const std::vector<double>> commands_rad,
                                       std::span<const std::vector<double>> acc, double payload_kg,

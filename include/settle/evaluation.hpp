@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -123,13 +124,18 @@ std::vector<MoveMetrics> compare_shapers(const Robot& robot, const MoveSpec& mov
 /// Reduction of the peak residual of `shaped` relative to `unshaped`: 1 − peak/peak₀.
 double reduction(const MoveMetrics& unshaped, const MoveMetrics& shaped);
 
-/// Shaper names evaluate() runs, in order: "none", "zv", "zvd", "ei", "si".
+/// Shaper names evaluate() runs, in order: "none", "zv", "zvd", "ei", "ei2", "si".
 const std::vector<std::string>& evaluation_shaper_names();
 
-/// The shapers evaluate() designs for a predicted mode: ZV, ZVD, EI (vtol 5 %) at the
-/// predicted mode, and SI (vtol 5 %) over f ± 2σ_f and ζ ± 2σ_ζ (half-widths at least 0.5 %
-/// of f and 0.001 of ζ, so the band is never empty), all on the command-rate grid.
-std::vector<Shaper> evaluation_shapers(const ModePrediction& prediction, double command_rate_hz);
+/// The shapers evaluate() designs for predicted modes (one or more, e.g. predict_modes()):
+/// ZV, ZVD, EI and EI2 (vtol 5 %) at the predicted modes (the convolution of one per mode),
+/// and one SI
+/// (vtol 5 %) covering f ± 2σ_f around every mode and ζ ± 2σ_ζ over all of them (half-widths
+/// at least 0.5 % of f and 0.001 of ζ, so the band is never empty; at most 50 % of f), all on
+/// the command-rate
+/// grid. Throws InvalidArgument for no predictions or an invalid mode.
+std::vector<Shaper> evaluation_shapers(std::span<const ModePrediction> predictions,
+                                       double command_rate_hz);
 
 /// Options of evaluate().
 struct EvaluationOptions {
@@ -145,6 +151,11 @@ struct EvaluationOptions {
   double min_flange_height_m = 0.2;
   /// Largest allowed horizontal reach of the flange [m] (the safety box's walls).
   double max_flange_reach_m = 1.0;
+  /// Number of modes the shapers cancel, in [1, 4]: the lowest `modes` of the model's
+  /// predict_modes() at the target (a model describing one mode gives that one). 2 by
+  /// default: the arm's second mode lies at 1.1–2× the first, within reach of its
+  /// excitation, and a first-mode shaper passes it untouched.
+  std::size_t modes = 2;
   /// How each move is run.
   MoveOptions move;
   /// Worker threads; 0: std::thread::hardware_concurrency().
@@ -159,10 +170,12 @@ struct EvaluationOptions {
 struct EvaluationCase {
   /// The move.
   MoveSpec move;
-  /// The model's prediction at the target pose.
+  /// The model's prediction of the first mode at the target pose.
   ModePrediction prediction;
   /// The twin's modal truth at the target pose (first mode).
   Mode truth;
+  /// The predicted modes the shapers were designed for, the first being `prediction`.
+  std::vector<ModePrediction> shaped_modes;
   /// One entry per evaluation_shaper_names(), "none" first.
   std::vector<MoveMetrics> runs;
 };

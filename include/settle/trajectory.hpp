@@ -200,6 +200,10 @@ struct PathRequest {
   Profile profile = Profile::scurve;
   /// Time spent at rest at each intermediate waypoint [s], finite, ≥ 0.
   double dwell_s = 0.0;
+  /// Per intermediate waypoint rest [s] (W − 2 entries, each finite, ≥ 0), overriding dwell_s
+  /// when not empty: a path may pass through a waypoint without resting (0) and rest at the
+  /// next (calibration approaches each stop from an excitation pre-pose).
+  std::vector<double> dwells_s;
   /// Time the path starts [s], finite.
   double start_time_s = 0.0;
   /// Joint names (N of them); empty means J1 … JN.
