@@ -81,13 +81,58 @@ std::array<double, 3> rest_reading(const Robot& robot, const MoveOptions& option
 
 }  // namespace
 
+
+namespace {
+
+std::string vec(const std::vector<double>& v) {
+  std::string s = "{";
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
+  return s + "}";
+}
+
+template <class T>
+std::string list_of(const std::vector<T>& items) {
+  std::string s = "{";
+  for (std::size_t i = 0; i < items.size(); ++i) s += (i ? ", " : "") + items[i].to_string();
+  return s + "}";
+}
+
+const char* boolean(bool b) { return b ? "true" : "false"; }
+
+}  // namespace
+
 std::string MoveSpec::to_string() const {
-  auto vec = [](const std::vector<double>& v) {
-    std::string s = "{";
-    for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
-    return s + "}";
-  };
   return "MoveSpec{" + vec(from_rad) + ", " + vec(to_rad) + ", " + num(payload_kg) + "}";
+}
+
+std::string MoveOptions::to_string() const {
+  return "settle::MoveOptions{" + num(command_rate_hz) + ", " + num(accel_rate_hz) + ", " +
+         num(block_s) + ", " + num(record_s) + ", " + num(settle_fraction) + ", settle::Profile::" +
+         std::string(settle::to_string(profile)) + ", " + limits.to_string() + ", " +
+         std::to_string(seed) + "u, " + boolean(keep_trace) + "}";
+}
+
+std::string MoveMetrics::to_string() const {
+  return "settle::MoveMetrics{\"" + shaper + "\", " + num(peak_residual_mps2) + ", " +
+         num(settle_time_s) + ", " + boolean(settled) + ", " + num(threshold_mps2) + ", " +
+         num(delay_s) + ", " + num(move_time_s) + ", " + num(total_time_s) + ", " +
+         vec(trace_time_s) + ", " + vec(trace_mps2) + "}";
+}
+
+std::string EvaluationCase::to_string() const {
+  return "settle::EvaluationCase{" + move.to_string() + ", " + prediction.to_string() + ", " +
+         truth.to_string() + ", " + list_of(shaped_modes) + ", " + list_of(runs) + "}";
+}
+
+std::string ShaperSummary::to_string() const {
+  return "settle::ShaperSummary{\"" + shaper + "\", " + num(median_reduction) + ", " +
+         num(p10_reduction) + ", " + num(median_delay_s) + ", " + num(median_settle_s) + ", " +
+         std::to_string(unsettled) + "u}";
+}
+
+std::string EvaluationResult::to_string() const {
+  return "settle::EvaluationResult{" + list_of(cases) + ", " + list_of(summary) + ", " +
+         num(median_frequency_error) + "}";
 }
 
 void MoveOptions::validate() const {

@@ -171,9 +171,114 @@ TEST(Evaluation, BadInputIsRejected) {
   e.poses = 0;
   EXPECT_THROW(e.validate(), InvalidArgument);
   e = {};
+  e.modes = 0;
+  EXPECT_THROW(e.validate(), InvalidArgument);
+  e.modes = 5;
+  EXPECT_THROW(e.validate(), InvalidArgument);
+  e = {};
   e.payload_min_kg = 5;
   e.payload_max_kg = 1;
   EXPECT_THROW(e.validate(), InvalidArgument);
+}
+
+namespace {
+
+// A quadratic model of the twin's first mode over a small grid of axes 2 and 3 (payloads 0 and
+// 16 kg): what evaluate() needs, fitted in a few milliseconds.
+QuadraticPoseModel small_model() {
+  const RobotDescription d = read_robot_description("cr16");
+  CalibrationDataset ds;
+  for (double m : {0.0, 16.0}) {
+    const Robot robot(d, default_payload(d, m));
+    for (double q2 : {10.0, 30.0, 50.0})
+      for (double q3 : {20.0, 50.0, 80.0}) {
+        CalibrationSample s;
+        s.pose_rad = {0, q2 * kDeg, q3 * kDeg, 0, 90 * kDeg, 0};
+        s.payload_kg = m;
+        const ElasticMode mode =
+            robot.modes(std::vector<double>(s.pose_rad.begin(), s.pose_rad.end())).modes.front();
+        s.frequency_hz = mode.frequency_hz;
+        s.damping_ratio = mode.damping_ratio;
+        ds.samples.push_back(s);
+      }
+  }
+  return fit_quadratic(ds);
+}
+
+}  // namespace
+
+TEST(Evaluation, EvaluateRunsEveryShaperAndIsDeterministic) {
+  const QuadraticPoseModel model = small_model();
+  EvaluationOptions o;
+  o.poses = 2;
+  o.seed = test::seed();
+  o.move.record_s = 1.0;
+  o.move.keep_trace = false;
+  o.threads = 1;
+  const EvaluationResult a = evaluate("cr16", model, o);
+  ASSERT_EQ(a.cases.size(), 2u);
+  ASSERT_EQ(a.summary.size(), evaluation_shaper_names().size());
+  const TrainingRange& range = model.training_range();
+  for (const EvaluationCase& c : a.cases) {
+    ASSERT_EQ(c.runs.size(), evaluation_shaper_names().size());
+    EXPECT_EQ(c.runs[0].shaper, "none");
+    // The quadratic model describes one mode: the shapers are designed for it alone.
+    ASSERT_EQ(c.shaped_modes.size(), 1u);
+    EXPECT_EQ(c.shaped_modes[0], c.prediction);
+    EXPECT_EQ(c.runs[4].shaper, "ei2");
+    EXPECT_GT(c.runs[4].delay_s, c.runs[3].delay_s);  // EI2 is longer than EI
+    // Targets lie in the training range of the varied inputs, payloads in [0, 16].
+    for (std::size_t j : {1u, 2u}) {
+      EXPECT_GE(c.move.to_rad[j], range.inputs[j].min - 1e-12);
+      EXPECT_LE(c.move.to_rad[j], range.inputs[j].max + 1e-12);
+    }
+    EXPECT_GE(c.move.payload_kg, 0.0);
+    EXPECT_LE(c.move.payload_kg, 16.0);
+  }
+  for (std::size_t k = 0; k < a.summary.size(); ++k)
+    EXPECT_EQ(a.summary[k].shaper, evaluation_shaper_names()[k]);
+  // The same seed gives the same result, whatever the thread count.
+  o.threads = 2;
+  const EvaluationResult b = evaluate("cr16", model, o);
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(a.to_string(), b.to_string());
+}
+
+TEST(Evaluation, EvaluateRejectsBadInput) {
+  const QuadraticPoseModel model = small_model();
+  EvaluationOptions o;
+  o.poses = 1;
+  o.move.record_s = 1.0;
+  EXPECT_THROW(evaluate("no-such-robot", model, o), InvalidArgument);
+  EXPECT_THROW(evaluate("rig", model, o), InvalidArgument);  // one motor, not six
+  o.payload_min_kg = 20;  // above the CR16's 16 kg
+  o.payload_max_kg = 30;
+  EXPECT_THROW(evaluate("cr16", model, o), InvalidArgument);
+  o = {};
+  o.move.accel_rate_hz = 10;
+  EXPECT_THROW(evaluate("cr16", model, o), InvalidArgument);
+}
+
+TEST(Evaluation, ValuesPrintAsCode) {
+  ShaperSummary s;
+  s.shaper = "zvd";
+  s.median_reduction = 0.5;
+  s.p10_reduction = 0.25;
+  s.median_delay_s = 0.1;
+  s.median_settle_s = 0.2;
+  s.unsettled = 3;
+  EXPECT_EQ(s.to_string(), "settle::ShaperSummary{\"zvd\", 0.5, 0.25, 0.10000000000000001, "
+                           "0.20000000000000001, 3u}");
+  MoveMetrics m;
+  m.peak_residual_mps2 = 1.5;
+  m.trace_time_s = {0, 1};
+  m.trace_mps2 = {2, 3};
+  EXPECT_EQ(m.to_string(),
+            "settle::MoveMetrics{\"none\", 1.5, 0, true, 0, 0, 0, 0, {0, 1}, {2, 3}}");
+  EXPECT_NE(MoveOptions{}.to_string().find("settle::Profile::scurve"), std::string::npos);
+  EvaluationResult r;
+  r.summary = {s};
+  EXPECT_EQ(r.to_string(), "settle::EvaluationResult{{}, {" + s.to_string() + "}, 0}");
 }
 
 }  // namespace settle

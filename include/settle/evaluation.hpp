@@ -77,6 +77,8 @@ struct MoveOptions {
   bool keep_trace = true;
   /// Throws InvalidArgument naming the field and its allowed range.
   void validate() const;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const MoveOptions&, const MoveOptions&) = default;
 };
 
@@ -104,6 +106,8 @@ struct MoveMetrics {
   std::vector<double> trace_time_s;
   /// See trace_time_s.
   std::vector<double> trace_mps2;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const MoveMetrics&, const MoveMetrics&) = default;
 };
 
@@ -178,6 +182,9 @@ struct EvaluationCase {
   std::vector<ModePrediction> shaped_modes;
   /// One entry per evaluation_shaper_names(), "none" first.
   std::vector<MoveMetrics> runs;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
+  friend bool operator==(const EvaluationCase&, const EvaluationCase&) = default;
 };
 
 /// Summary of one shaper over the cases.
@@ -194,6 +201,9 @@ struct ShaperSummary {
   double median_settle_s = 0.0;
   /// Runs that did not settle within the record.
   std::size_t unsettled = 0;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
+  friend bool operator==(const ShaperSummary&, const ShaperSummary&) = default;
 };
 
 /// Result of evaluate().
@@ -204,6 +214,9 @@ struct EvaluationResult {
   std::vector<ShaperSummary> summary;
   /// Median relative frequency error of the model at the targets, |f̂ − f| / f.
   double median_frequency_error = 0.0;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
+  friend bool operator==(const EvaluationResult&, const EvaluationResult&) = default;
 };
 
 /// Random moves between poses drawn uniformly within the model's training range for the
