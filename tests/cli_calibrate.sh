@@ -2,23 +2,7 @@
 # The contract of `settle calibrate` and `settle shape --model`, run against the real
 # executable: exit codes, the dataset columns, the summary, failed stops kept.
 # Usage: cli_calibrate.sh path/to/settle
-set -u
-settle=$1
-fail=0
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-
-expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
-  local want=$1 what=$2; shift 3
-  "$settle" "$@" >"$tmp/out" 2>"$tmp/err"
-  local got=$?
-  if [ "$got" != "$want" ]; then
-    echo "FAIL: $what: exit $got, expected $want: settle $*"; cat "$tmp/err"; fail=1
-  fi
-}
-expect_in() {  # expect_in FILE TEXT DESCRIPTION
-  if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in output:"; cat "$1"; fail=1; fi
-}
+source "$(dirname "$0")/cli_lib.sh" "$1"
 
 expect_code 0 "calibrate help" -- calibrate --help
 expect_code 2 "unknown grid" -- calibrate --payload-kg 0 --grid fine -o "$tmp/d.csv"

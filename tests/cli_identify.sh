@@ -2,23 +2,8 @@
 # The contract of `settle identify` (DESIGN.md), run against the real executable on records
 # generated here: JSON fields, exit codes 0/2/3/4, error messages naming line and column.
 # Usage: cli_identify.sh path/to/settle
-set -u
-settle=$1
-fail=0
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+source "$(dirname "$0")/cli_lib.sh" "$1"
 
-expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
-  local want=$1 what=$2; shift 3
-  "$settle" "$@" >"$tmp/out" 2>"$tmp/err"
-  local got=$?
-  if [ "$got" != "$want" ]; then
-    echo "FAIL: $what: exit $got, expected $want: settle $*"; cat "$tmp/err"; fail=1
-  fi
-}
-expect_in() {  # expect_in FILE TEXT DESCRIPTION
-  if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in output:"; cat "$1"; fail=1; fi
-}
 # first_number KEY: the first numeric value of "KEY" in the JSON output
 first_number() { sed -n "s/.*\"$1\": \([-0-9.e+]*\).*/\1/p" "$tmp/out" | head -1; }
 expect_near() {  # expect_near VALUE TRUTH RELATIVE_TOLERANCE DESCRIPTION

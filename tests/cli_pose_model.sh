@@ -1,23 +1,7 @@
 #!/usr/bin/env bash
 # The contract of `settle fit` and `settle predict`, run against the real executable: exit
 # codes, JSON field names, error messages. Usage: cli_pose_model.sh path/to/settle
-set -u
-settle=$1
-fail=0
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-
-expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
-  local want=$1 what=$2; shift 3
-  "$settle" "$@" >"$tmp/out" 2>"$tmp/err"
-  local got=$?
-  if [ "$got" != "$want" ]; then
-    echo "FAIL: $what: exit $got, expected $want: settle $*"; cat "$tmp/err"; fail=1
-  fi
-}
-expect_in() {  # expect_in FILE TEXT DESCRIPTION
-  if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in output:"; cat "$1"; fail=1; fi
-}
+source "$(dirname "$0")/cli_lib.sh" "$1"
 
 # A paper-like calibration dataset: axes 1 and 6 fixed, axes 2-5 on a grid, three payloads,
 # a physics-like law f = f0 / sqrt(1 + payload * lever(q)), one failed stop.

@@ -2,24 +2,9 @@
 # The contract of `settle trajectory` and `settle shape`, run against the real executable:
 # formats, exactness of the end points, exit codes, messages, and that a failed run leaves no
 # output file. Usage: cli_shape.sh path/to/settle
-set -u
-settle=$1
 py=/usr/bin/python3
-fail=0
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+source "$(dirname "$0")/cli_lib.sh" "$1"
 
-expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
-  local want=$1 what=$2; shift 3
-  "$settle" "$@" >"$tmp/out" 2>"$tmp/err"
-  local got=$?
-  if [ "$got" != "$want" ]; then
-    echo "FAIL: $what: exit $got, expected $want: settle $*"; cat "$tmp/err"; fail=1
-  fi
-}
-expect_in() {  # expect_in FILE TEXT DESCRIPTION
-  if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in:"; cat "$1"; fail=1; fi
-}
 expect_no_file() {  # expect_no_file PATH DESCRIPTION
   if [ -e "$1" ] || ls "$1".tmp.* >/dev/null 2>&1; then echo "FAIL: $2: $1 was left behind"; fail=1; fi
 }

@@ -2,26 +2,11 @@
 # The contract of `settle modes` and `settle simulate`, run against the real executable: JSON
 # fields, the log's columns and length, exit codes and messages for bad input.
 # Usage: cli_twin.sh path/to/settle
-set -u
-settle=$1
-fail=0
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+source "$(dirname "$0")/cli_lib.sh" "$1"
 # Debian's interpreter starts in milliseconds; a pyenv shim takes most of a second.
 py=/usr/bin/python3
 [ -x "$py" ] || py=python3
 
-expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
-  local want=$1 what=$2; shift 3
-  "$settle" "$@" >"$tmp/out" 2>"$tmp/err"
-  local got=$?
-  if [ "$got" != "$want" ]; then
-    echo "FAIL: $what: exit $got, expected $want: settle $*"; cat "$tmp/err"; fail=1
-  fi
-}
-expect_in() {  # expect_in FILE TEXT DESCRIPTION
-  if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in output:"; cat "$1"; fail=1; fi
-}
 check_json() {  # check_json FILE PYTHON-EXPRESSION DESCRIPTION (j is the document)
   if ! "$py" -c "import json,sys; j=json.load(open('$1')); sys.exit(0 if ($2) else 1)"; then
     echo "FAIL: $3: $2"; cat "$1"; fail=1
