@@ -44,34 +44,6 @@ void run_twin(benchmark::State& state, const char* robot_name, double payload_kg
   state.counters["step_us"] = twin.step_s() * 1e6;
 }
 
-void BM_cr16_16kg_500Hz(benchmark::State& s) {
-  run_twin(s, "cr16", 16, 500, 26667);
-}
-void BM_cr16_16kg_33Hz(benchmark::State& s) {
-  run_twin(s, "cr16", 16, 33, 26667);
-}
-void BM_cr16_16kg_125Hz(benchmark::State& s) {
-  run_twin(s, "cr16", 16, 125, 26667);
-}
-void BM_cr16_16kg_1kHz(benchmark::State& s) {
-  run_twin(s, "cr16", 16, 1000, 26667);
-}
-void BM_cr16_16kg_500Hz_accel_1kHz(benchmark::State& s) {
-  run_twin(s, "cr16", 16, 500, 1000);
-}
-void BM_cr16_8kg_500Hz(benchmark::State& s) {
-  run_twin(s, "cr16", 8, 500, 26667);
-}
-void BM_cr16_4kg_500Hz(benchmark::State& s) {
-  run_twin(s, "cr16", 4, 500, 26667);
-}
-void BM_cr16_0kg_500Hz(benchmark::State& s) {
-  run_twin(s, "cr16", 0, 500, 26667);
-}
-void BM_rig_500Hz(benchmark::State& s) {
-  run_twin(s, "rig", 0, 500, 26667);
-}
-
 // The offline path of `settle simulate`: a 1 s move plus 1 s of decay, logged at 26.667 kHz.
 void BM_simulate_cr16_2s(benchmark::State& state) {
   const settle::Robot robot = settle::load_robot("cr16", 16);
@@ -99,15 +71,17 @@ void BM_modes_cr16(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_cr16_16kg_500Hz)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cr16_16kg_33Hz)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cr16_16kg_125Hz)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cr16_16kg_1kHz)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cr16_16kg_500Hz_accel_1kHz)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cr16_8kg_500Hz)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cr16_4kg_500Hz)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cr16_0kg_500Hz)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_rig_500Hz)->Unit(benchmark::kMillisecond);
+// One body, one line per case: robot, payload [kg], command rate [Hz], accelerometer rate [Hz].
+BENCHMARK_CAPTURE(run_twin, cr16_16kg_500Hz, "cr16", 16, 500, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_16kg_33Hz, "cr16", 16, 33, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_16kg_125Hz, "cr16", 16, 125, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_16kg_1kHz, "cr16", 16, 1000, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_16kg_500Hz_accel_1kHz, "cr16", 16, 500, 1000)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_8kg_500Hz, "cr16", 8, 500, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_4kg_500Hz, "cr16", 4, 500, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_0kg_500Hz, "cr16", 0, 500, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, rig_500Hz, "rig", 0, 500, 26667)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_simulate_cr16_2s)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_modes_cr16)->Unit(benchmark::kMicrosecond);
 
