@@ -41,7 +41,9 @@ for r, ms in zip(ok, modes):
     ef.append(e)
     per_payload.setdefault(r["payload_kg"], []).append(e)
     ez.append(abs(float(r["damping_ratio"]) / ms[0]["damping_ratio"] - 1))
-print(f"{len(rows)} stops, {len(ok)} identified, {len(wrong)} nearest to a higher mode")
+close = sum(1 for _, k, ms in wrong if ms[1]["frequency_hz"] < 1.1 * ms[0]["frequency_hz"])
+print(f"{len(rows)} stops, {len(ok)} identified, {len(wrong)} nearest to a higher mode"
+      f" ({close} of them where modes 1 and 2 lie within 10 %)")
 if ef:
     q = lambda v, p: sorted(v)[min(len(v) - 1, int(p * len(v)))]
     print("first-mode stops: frequency error median %.2f %% P95 %.2f %% max %.2f %%; damping median %.1f %% P95 %.1f %%"

@@ -22,6 +22,9 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 /// A mode counts as excited by the stop when its energy A²/(ζf) is at least this share of the
 /// most energetic mode's (extract_calibration()).
 constexpr double kFirstModeEnergyShare = 0.02;
+/// Identified components closer than this fraction of a more energetic one's frequency are
+/// taken as part of it (extract_calibration()).
+constexpr double kSameModeFraction = 0.05;
 
 std::string num(double v) {
   std::ostringstream s;
@@ -295,19 +298,34 @@ CalibrationReport extract_calibration(std::span<const double> time_s,
       } else {
         // The first mode: the lowest frequency among the modes that carry a real share of the
         // decay's energy (a weak low line can be noise; a strong high one is a wrist mode).
-        // Energy, not amplitude: a mode's energy in the record is ∝ A²/(ζω), and the fit of a
-        // decay whose frequency drifts with amplitude (the harmonic drive's stiffness segments)
-        // adds heavily damped components of large initial amplitude and little energy.
+        // Energy, not amplitude: a mode's energy in the record is ∝ A²/(ζf). A decay whose
+        // frequency drifts with its amplitude (the harmonic drives' stiffness segments) is
+        // fitted with extra, heavily damped components next to the real mode: a component
+        // within kSameModeFraction of a more energetic one is part of it, not a mode.
         auto energy = [](const IdentifiedMode& m) {
           const double decay = std::max(m.damping_ratio, 1e-4) * m.frequency_hz;
           return m.amplitude * m.amplitude / decay;
         };
-        double largest = 0.0;
-        for (const IdentifiedMode& m : r.modes) largest = std::max(largest, energy(m));
+        std::vector<const IdentifiedMode*> by_energy;
+        for (const IdentifiedMode& m : r.modes) by_energy.push_back(&m);
+        std::stable_sort(by_energy.begin(), by_energy.end(),
+                         [&](const IdentifiedMode* a, const IdentifiedMode* b) {
+                           return energy(*a) > energy(*b);
+                         });
+        std::vector<const IdentifiedMode*> kept;
+        for (const IdentifiedMode* m : by_energy) {
+          bool part_of_stronger = false;
+          for (const IdentifiedMode* k : kept) {
+            part_of_stronger = part_of_stronger || std::abs(m->frequency_hz - k->frequency_hz) <=
+                                                       kSameModeFraction * k->frequency_hz;
+          }
+          if (!part_of_stronger) kept.push_back(m);
+        }
+        const double largest = energy(*kept.front());
         const IdentifiedMode* best = nullptr;
-        for (const IdentifiedMode& m : r.modes) {
-          if (energy(m) < kFirstModeEnergyShare * largest) continue;
-          if (best == nullptr || m.frequency_hz < best->frequency_hz) best = &m;
+        for (const IdentifiedMode* m : kept) {
+          if (energy(*m) < kFirstModeEnergyShare * largest) continue;
+          if (best == nullptr || m->frequency_hz < best->frequency_hz) best = m;
         }
         if (best->damping_ratio < 0.0 || best->damping_ratio >= 1.0) {
           reason = "bad-damping: identified damping ratio " + num(best->damping_ratio);
