@@ -75,7 +75,7 @@ void register_calibrate(CLI::App& app) {
   cmd->add_option("--payload-kg", a->payloads_kg, "Payloads [kg], comma-separated (one with --log)")
       ->delimiter(',')
       ->required();
-  cmd->add_option("--grid", a->grid, "Pose grid: paper (~2300 poses) or coarse (~150)")
+  cmd->add_option("--grid", a->grid, "Pose grid: paper (~2500 poses) or coarse (~160)")
       ->capture_default_str();
   cmd->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Seed of the accelerometer noise")->capture_default_str();

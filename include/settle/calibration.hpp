@@ -26,9 +26,10 @@ namespace settle {
 /// Size of the calibration grid.
 enum class CalibrationGrid {
   /// The paper's grid: axis 2 at 7 positions (15° steps over 90°), axes 3 and 4 at 10
-  /// positions, axis 5 at 5 positions (15° steps), box-filtered: ≈ 2300 poses.
+  /// positions, axis 5 at 5 positions (15° steps), box-filtered: ≈ 2500 poses.
   paper,
-  /// A demo grid: axis 2 at 4 positions (30° steps), axes 3, 4, 5 at 30–45° steps: ≈ 150 poses.
+  /// A demo grid over the same ranges in 30° steps (axes 2–5 at 4, 5, 4, 3 positions): ≈ 160
+  /// poses.
   coarse,
 };
 
