@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -384,6 +385,41 @@ std::mutex& load_mutex() {
   return m;
 }
 
+// A fresh copy of the compiled MJCF at `path`. Parsing and compiling takes ~1 ms, copying a
+// compiled model ~20 µs, and the physics pose model builds a robot per parameter set and
+// payload (docs/pose_model.md), so each file is compiled once per process and copied; the
+// file's size and modification time are part of the key, so an edited file is recompiled.
+// Returns null with `error` filled when MuJoCo cannot load the file.
+mjModel* load_model_copy(const std::filesystem::path& path, char* error, int error_size) {
+  struct Entry {
+    std::uintmax_t size = 0;
+    std::filesystem::file_time_type time{};
+    std::shared_ptr<const mjModel> model;
+  };
+  static std::map<std::string, Entry> cache;
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  const auto time =
+      ec ? std::filesystem::file_time_type{} : std::filesystem::last_write_time(path, ec);
+  std::shared_ptr<const mjModel> compiled;
+  {
+    std::lock_guard lock(load_mutex());
+    auto it = cache.find(path.string());
+    if (ec || it == cache.end() || it->second.size != size || it->second.time != time) {
+      mjModel* raw = mj_loadXML(path.string().c_str(), nullptr, error, error_size);
+      if (raw == nullptr) return nullptr;
+      if (ec) return raw;  // size or time unknown: nothing to key a cache entry on
+      Entry entry{size, time, std::shared_ptr<const mjModel>(raw, [](const mjModel* p) {
+                    mj_deleteModel(const_cast<mjModel*>(p));
+                  })};
+      it = cache.insert_or_assign(path.string(), std::move(entry)).first;
+    }
+    compiled = it->second.model;
+  }
+  // Copying only reads the compiled model: no lock needed.
+  return mj_copyModel(nullptr, compiled.get());
+}
+
 // Adds a payload (mass, centre of mass and principal inertias in the body frame) to a body's
 // inertial properties, as MuJoCo's compiler would have: combined centre of mass, parallel-axis
 // theorem, principal axes of the sum.
@@ -446,14 +482,10 @@ Robot::Robot(RobotDescription description, const Payload& payload)
     }
   }
 
-  mjModel* raw = nullptr;
-  {
-    std::lock_guard lock(load_mutex());
-    char error[1024] = "";
-    raw = mj_loadXML(d.mjcf.string().c_str(), nullptr, error, sizeof error);
-    if (raw == nullptr) {
-      throw InvalidData(where + ": MuJoCo cannot load '" + d.mjcf.string() + "': " + error);
-    }
+  char error[1024] = "";
+  mjModel* raw = load_model_copy(d.mjcf, error, sizeof error);
+  if (raw == nullptr) {
+    throw InvalidData(where + ": MuJoCo cannot load '" + d.mjcf.string() + "': " + error);
   }
   std::shared_ptr<mjModel> model(raw, [](mjModel* p) { mj_deleteModel(p); });
   mjModel* m = model.get();
