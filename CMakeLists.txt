@@ -58,11 +58,12 @@ settle_warnings(settle_core)
 # settle::io: CSV and JSON readers and writers.
 add_library(settle_io STATIC src/io.cpp src/io_pose_model.cpp src/trajectory_io.cpp)
 add_library(settle::io ALIAS settle_io)
-target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohmann_json)
+# io reads and writes every model kind, the physics one included, so it sits on settle::robot.
+target_link_libraries(settle_io PUBLIC settle_core PRIVATE settle_robot nlohmann_json::nlohmann_json)
 settle_warnings(settle_io)
 
 # settle::robot: robot descriptions, kinematics, mass matrix, elastic modes (MuJoCo).
-add_library(settle_robot STATIC src/robot.cpp)
+add_library(settle_robot STATIC src/robot.cpp src/physics_model.cpp)
 add_library(settle::robot ALIAS settle_robot)
 target_link_libraries(settle_robot PUBLIC settle_core PRIVATE settle::mujoco nlohmann_json::nlohmann_json)
 # Robot descriptions are found at run time here unless $SETTLE_DATA_DIR says otherwise.

@@ -2,12 +2,14 @@
 // in io.hpp and docs/pose_model.md.
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/physics_model.hpp"
 #include "settle/version.hpp"
 
 namespace settle {
@@ -105,6 +107,85 @@ ojson quadratic_json(const QuadraticPoseModel& m) {
           {"standardisation", {{"center", m.center}, {"scale", m.scale}}},
           {"frequency", output_json(m.frequency, m.rank())},
           {"damping", output_json(m.damping, m.rank())}};
+}
+
+// FNV-1a (64 bit) of a file's bytes, as 16 hex digits: the physics model file records the
+// MJCF it was fitted with, so a changed link model is detected on reading.
+std::string file_fingerprint(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError("cannot open '" + path.string() + "' to fingerprint it");
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  char buffer[4096];
+  while (in) {
+    in.read(buffer, sizeof buffer);
+    for (std::streamsize i = 0; i < in.gcount(); ++i) {
+      h ^= static_cast<unsigned char>(buffer[i]);
+      h *= 0x100000001b3ULL;
+    }
+  }
+  if (in.bad()) throw IoError("cannot read '" + path.string() + "' to fingerprint it");
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
+
+ojson stiffness_json(const ElasticJointSpec& j) {
+  return {{"joint", j.joint},
+          {"law", std::string(to_string(j.stiffness.law))},
+          {"stiffness_nm_per_rad", j.stiffness.stiffness_nm_per_rad},
+          {"thresholds_nm", j.stiffness.threshold_nm}};
+}
+
+// The parameter values a description holds, as the physics model file records them.
+ojson description_parameters_json(const RobotDescription& d) {
+  ojson joints = ojson::array();
+  for (const ElasticJointSpec& j : d.joints) joints.push_back(stiffness_json(j));
+  return {{"mass_scale", d.mass_scale},
+          {"damping_beta_s", d.damping_beta_s},
+          {"payload_max_kg", d.payload.max_kg},
+          {"joints", joints}};
+}
+
+ojson physics_json(const PhysicsPoseModel& m) {
+  if (m.robot_source.empty()) {
+    throw InvalidArgument(
+        "cannot write a physics pose model without its robot source (the robot name or "
+        "description path it can be read from again)");
+  }
+  ojson parameters = ojson::array();
+  for (const PhysicsParameter& p : m.parameters) {
+    parameters.push_back({{"name", p.name},
+                          {"kind", std::string(to_string(p.kind))},
+                          {"nominal", p.nominal},
+                          {"value", p.value},
+                          {"log_std", p.log_std},
+                          {"prior_log_std", p.prior_log_std},
+                          {"identifiable", p.identifiable}});
+  }
+  const std::size_t n = m.parameters.size();
+  ojson covariance = ojson::array();
+  for (std::size_t i = 0; i < n; ++i) {
+    ojson row = ojson::array();
+    for (std::size_t k = 0; k < n; ++k) row.push_back(m.covariance[i * n + k]);
+    covariance.push_back(row);
+  }
+  return {{"robot",
+           {{"name", m.nominal.name},
+            {"source", m.robot_source},
+            {"mjcf", m.nominal.mjcf.filename().string()},
+            {"mjcf_fnv1a64", file_fingerprint(m.nominal.mjcf)}}},
+          {"nominal", description_parameters_json(m.nominal)},
+          {"parameters", parameters},
+          {"unidentifiable_parameters", m.unidentifiable_parameters()},
+          {"covariance", covariance},
+          {"frequency_log_std", m.frequency_log_std},
+          {"damping_log_std", m.damping_log_std},
+          {"residual_dof", m.residual_dof},
+          {"higher_mode_samples", m.higher_mode_samples},
+          {"iterations", m.iterations},
+          {"condition_number", m.condition_number},
+          // For people: the description the model predicts with (not read back).
+          {"fitted", description_parameters_json(m.fitted_description())}};
 }
 
 // ---- reading ----
@@ -237,6 +318,136 @@ std::unique_ptr<QuadraticPoseModel> quadratic_from(const json& root) {
   return m;
 }
 
+// The first difference between the recorded nominal parameters and a description, or "".
+std::string description_mismatch(const json& recorded, const RobotDescription& d) {
+  auto differs = [](const char* what, double a, double b) {
+    return std::string(what) + " is " + format_number(b) + " now, " + format_number(a) +
+           " when the model was fitted";
+  };
+  if (recorded.at("mass_scale").get<double>() != d.mass_scale) {
+    return differs("mass_scale", recorded.at("mass_scale").get<double>(), d.mass_scale);
+  }
+  if (recorded.at("damping_beta_s").get<double>() != d.damping_beta_s) {
+    return differs("damping_beta_s", recorded.at("damping_beta_s").get<double>(),
+                   d.damping_beta_s);
+  }
+  if (recorded.at("payload_max_kg").get<double>() != d.payload.max_kg) {
+    return differs("payload max_kg", recorded.at("payload_max_kg").get<double>(),
+                   d.payload.max_kg);
+  }
+  const json& joints = recorded.at("joints");
+  if (!joints.is_array() || joints.size() != d.joints.size()) {
+    return "it has " + std::to_string(d.joints.size()) + " elastic joints, the model's had " +
+           (joints.is_array() ? std::to_string(joints.size()) : std::string("none"));
+  }
+  for (std::size_t i = 0; i < d.joints.size(); ++i) {
+    const ElasticJointSpec& now = d.joints[i];
+    const json& then = joints[i];
+    const std::string name = then.at("joint").get<std::string>();
+    if (name != now.joint) {
+      return "elastic joint " + std::to_string(i) + " is '" + now.joint + "' now, '" + name +
+             "' when the model was fitted";
+    }
+    if (then.at("law").get<std::string>() != to_string(now.stiffness.law)) {
+      return "joint " + name + "'s law is " + std::string(to_string(now.stiffness.law)) +
+             " now, " + then.at("law").get<std::string>() + " when the model was fitted";
+    }
+    const auto k = fixed_array<3>(then.at("stiffness_nm_per_rad"), "stiffness_nm_per_rad");
+    const auto t = fixed_array<2>(then.at("thresholds_nm"), "thresholds_nm");
+    for (std::size_t c = 0; c < 3; ++c) {
+      if (k[c] != now.stiffness.stiffness_nm_per_rad[c]) {
+        return differs(("joint " + name + " K" + std::to_string(c + 1) + " [Nm/rad]").c_str(),
+                       k[c], now.stiffness.stiffness_nm_per_rad[c]);
+      }
+    }
+    for (std::size_t c = 0; c < 2; ++c) {
+      if (t[c] != now.stiffness.threshold_nm[c]) {
+        return differs(("joint " + name + " T" + std::to_string(c + 1) + " [Nm]").c_str(), t[c],
+                       now.stiffness.threshold_nm[c]);
+      }
+    }
+  }
+  return "";
+}
+
+std::unique_ptr<PhysicsPoseModel> physics_from(const json& root) {
+  auto m = std::make_unique<PhysicsPoseModel>();
+  m->training = training_from(root.at("training"));
+  const json& ph = root.at("physics");
+  const json& robot = ph.at("robot");
+  m->robot_source = robot.at("source").get<std::string>();
+  const std::string where = "the robot description '" + m->robot_source + "'";
+  try {
+    m->nominal = read_robot_description(m->robot_source);
+  } catch (const Error& e) {
+    throw InvalidData(where + " the physics model was fitted from cannot be read: " + e.what());
+  }
+  const std::string name = robot.at("name").get<std::string>();
+  if (m->nominal.name != name) {
+    throw InvalidData(where + " is robot '" + m->nominal.name + "', the model was fitted to '" +
+                      name + "'");
+  }
+  if (const std::string why = description_mismatch(ph.at("nominal"), m->nominal); !why.empty()) {
+    throw InvalidData(where + " does not match the one the model was fitted from: " + why);
+  }
+  std::string fingerprint;
+  try {
+    fingerprint = file_fingerprint(m->nominal.mjcf);
+  } catch (const IoError& e) {
+    throw InvalidData(where + ": " + e.what());
+  }
+  if (fingerprint != robot.at("mjcf_fnv1a64").get<std::string>()) {
+    throw InvalidData(where + ": its MJCF '" + m->nominal.mjcf.string() +
+                      "' has changed since the model was fitted (FNV-1a " + fingerprint +
+                      ", recorded " + robot.at("mjcf_fnv1a64").get<std::string>() + ")");
+  }
+  for (const json& p : ph.at("parameters")) {
+    PhysicsParameter par;
+    par.name = p.at("name").get<std::string>();
+    try {
+      par.kind = parse_physics_parameter_kind(p.at("kind").get<std::string>());
+    } catch (const InvalidArgument& e) {
+      throw InvalidData("parameter " + par.name + ": " + e.what());
+    }
+    if (par.kind == PhysicsParameterKind::stiffness_scale) {
+      const auto& joints = m->nominal.joints;
+      const auto it = std::find_if(joints.begin(), joints.end(), [&](const ElasticJointSpec& j) {
+        return par.name == "stiffness_scale." + j.joint;
+      });
+      if (it == joints.end()) {
+        throw InvalidData("parameter '" + par.name + "' names no elastic joint of " + where);
+      }
+      par.joint = static_cast<std::size_t>(it - joints.begin());
+    }
+    par.nominal = p.at("nominal").get<double>();
+    par.value = p.at("value").get<double>();
+    par.log_std = p.at("log_std").get<double>();
+    par.prior_log_std = p.at("prior_log_std").get<double>();
+    par.identifiable = p.at("identifiable").get<bool>();
+    m->parameters.push_back(par);
+  }
+  const std::size_t n = m->parameters.size();
+  const json& cov = ph.at("covariance");
+  if (!cov.is_array() || cov.size() != n) {
+    throw InvalidData("physics covariance must have " + std::to_string(n) +
+                      " rows (one per parameter)");
+  }
+  for (const json& row : cov) {
+    if (!row.is_array() || row.size() != n) {
+      throw InvalidData("physics covariance rows must have " + std::to_string(n) + " entries");
+    }
+    for (const json& v : row) m->covariance.push_back(v.get<double>());
+  }
+  m->frequency_log_std = ph.at("frequency_log_std").get<double>();
+  m->damping_log_std = ph.at("damping_log_std").get<double>();
+  m->residual_dof = count_field(ph, "residual_dof");
+  m->higher_mode_samples = count_field(ph, "higher_mode_samples");
+  m->iterations = count_field(ph, "iterations");
+  m->condition_number = ph.at("condition_number").get<double>();
+  m->validate();
+  return m;
+}
+
 }  // namespace
 
 const std::vector<std::string>& calibration_dataset_columns() {
@@ -331,9 +542,16 @@ std::string pose_model_to_json(const PoseModel& model,
     j["training"] = training_json(q->training);
     j["cross_validation"] = cross_validation_json(cross_validation);
     j["quadratic"] = quadratic_json(*q);
+  } else if (const auto* ph = dynamic_cast<const PhysicsPoseModel*>(&model)) {
+    ph->validate();
+    j["version"] = PhysicsPoseModel::kFormatVersion;
+    j["settle_version"] = kVersion;
+    j["training"] = training_json(ph->training);
+    j["cross_validation"] = cross_validation_json(cross_validation);
+    j["physics"] = physics_json(*ph);
   } else {
     throw InvalidArgument("cannot write a pose model of kind '" + std::string(model.kind()) +
-                          "' (known: quadratic)");
+                          "' (known: quadratic, physics)");
   }
   return j.dump(indent);
 }
@@ -354,8 +572,16 @@ PoseModelFile pose_model_from_json(std::string_view text, std::string_view sourc
                           std::to_string(QuadraticPoseModel::kFormatVersion) + ")");
       }
       file.model = quadratic_from(root);
+    } else if (kind == "physics") {
+      if (!version.is_number_integer() ||
+          version.get<long long>() != PhysicsPoseModel::kFormatVersion) {
+        throw InvalidData("physics model version " + version.dump() +
+                          " is not supported (this settle reads version " +
+                          std::to_string(PhysicsPoseModel::kFormatVersion) + ")");
+      }
+      file.model = physics_from(root);
     } else {
-      throw InvalidData("model kind '" + kind + "' is not supported (known: quadratic)");
+      throw InvalidData("model kind '" + kind + "' is not supported (known: quadratic, physics)");
     }
     file.cross_validation = cross_validation_from(root.at("cross_validation"));
     return file;
@@ -405,6 +631,24 @@ std::string pose_model_summary_to_json(const PoseModel& model,
                       {"frequency_residual_std", std::sqrt(q->frequency.residual_variance)},
                       {"damping_residual_std", std::sqrt(q->damping.residual_variance)},
                       {"condition_number", q->frequency.condition_number}};
+  } else if (const auto* ph = dynamic_cast<const PhysicsPoseModel*>(&model)) {
+    ojson parameters = ojson::array();
+    for (const PhysicsParameter& p : ph->parameters) {
+      parameters.push_back({{"name", p.name},
+                            {"nominal", p.nominal},
+                            {"value", p.value},
+                            {"relative_std", p.log_std},
+                            {"identifiable", p.identifiable}});
+    }
+    j["physics"] = {{"robot", ph->nominal.name},
+                    {"robot_source", ph->robot_source},
+                    {"parameters", parameters},
+                    {"unidentifiable_parameters", ph->unidentifiable_parameters()},
+                    {"frequency_residual_std", ph->frequency_log_std},
+                    {"damping_residual_std", ph->damping_log_std},
+                    {"higher_mode_samples", ph->higher_mode_samples},
+                    {"iterations", ph->iterations},
+                    {"condition_number", ph->condition_number}};
   }
   return j.dump(indent);
 }

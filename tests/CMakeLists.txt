@@ -26,10 +26,13 @@ add_test(NAME cli_pose_model COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_pose_m
 
 # settle::robot and settle::twin (MuJoCo): their own binary, so the counting operator new of
 # test_twin.cpp sees only these tests.
-add_executable(settle_twin_tests test_robot.cpp test_twin.cpp test_evaluation.cpp test_calibration.cpp)
-target_link_libraries(settle_twin_tests PRIVATE settle::twin settle::mujoco GTest::gtest_main)
+add_executable(settle_twin_tests test_robot.cpp test_twin.cpp test_evaluation.cpp test_calibration.cpp
+                                 test_physics_model.cpp)
+target_link_libraries(settle_twin_tests PRIVATE settle::twin settle::mujoco nlohmann_json::nlohmann_json
+                                                GTest::gtest_main)
 settle_warnings(settle_twin_tests)
 gtest_discover_tests(settle_twin_tests DISCOVERY_TIMEOUT 60)
+add_test(NAME cli_physics COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_physics.sh $<TARGET_FILE:settle_cli>)
 add_test(NAME cli_twin COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_twin.sh $<TARGET_FILE:settle_cli>)
 
 # The streaming filter's tests replace the global operator new (to count allocations), so

@@ -7,6 +7,7 @@
 #include "cli.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/physics_model.hpp"
 #include "settle/pose_model.hpp"
 
 namespace settle::cli {
@@ -22,6 +23,8 @@ struct FitArgs {
   std::string damping_transform;
   bool weighted = false;
   bool paper = false;
+  std::string robot;
+  unsigned threads = 0;
   Format format = Format::text;
 };
 
@@ -46,16 +49,17 @@ QuadraticFitOptions quadratic_options(const FitArgs& a) {
   return o;
 }
 
-std::string fit_text(const std::string& source, const CalibrationDataset& data,
-                     const QuadraticPoseModel& m, const std::optional<CrossValidationSummary>& cv,
-                     const std::string& output) {
-  std::string out = "dataset   " + source + ": " + std::to_string(data.samples.size()) +
-                    " stops, " + std::to_string(data.identified_count()) + " identified, " +
-                    std::to_string(data.failed_count()) + " failed (not used)\n";
-  out += "model     quadratic (eq. 14-15), frequency fitted as " +
-         std::string(to_string(m.frequency.transform)) + ", damping as " +
-         std::string(to_string(m.damping.transform)) +
-         (m.frequency.weighted ? ", weighted by 1/std^2" : ", unweighted") + "\n";
+std::string dataset_line(const std::string& source, const CalibrationDataset& data) {
+  return "dataset   " + source + ": " + std::to_string(data.samples.size()) + " stops, " +
+         std::to_string(data.identified_count()) + " identified, " +
+         std::to_string(data.failed_count()) + " failed (not used)\n";
+}
+
+std::string quadratic_text(const QuadraticPoseModel& m) {
+  std::string out = "model     quadratic (eq. 14-15), frequency fitted as " +
+                    std::string(to_string(m.frequency.transform)) + ", damping as " +
+                    std::string(to_string(m.damping.transform)) +
+                    (m.frequency.weighted ? ", weighted by 1/std^2" : ", unweighted") + "\n";
   out += "terms     " + std::to_string(m.rank()) + " of 36 identifiable (rank tolerance " +
          format_number(m.rank_tolerance) + ", condition number " +
          fixed(m.frequency.condition_number, 1) + ")\n";
@@ -66,9 +70,46 @@ std::string fit_text(const std::string& source, const CalibrationDataset& data,
     out +=
         "unidentifiable (input held fixed or aliased; predicted as no effect):\n  " + names + "\n";
   }
+  return out;
+}
+
+std::string physics_text(const PhysicsPoseModel& m) {
+  std::string out = "model     physics: modal analysis of robot '" + m.nominal.name + "' (" +
+                    m.robot_source + ") with " + std::to_string(m.parameters.size()) +
+                    " fitted parameters, " + std::to_string(m.iterations) +
+                    " Levenberg-Marquardt iterations\n";
+  out += "fit       residual spread " + percent(m.frequency_log_std) + " in frequency, " +
+         percent(m.damping_log_std) + " in damping (1 std, relative); " +
+         std::to_string(m.higher_mode_samples) +
+         " stops matched to a higher mode than the first; condition number " +
+         format_number(m.condition_number) + "\n";
+  out += "parameters (relative std; 'prior' = not determined by the data, held near nominal):\n";
+  for (const PhysicsParameter& p : m.parameters) {
+    char line[200];
+    std::snprintf(line, sizeof line, "  %-26s %12s -> %-12s +- %9s   %s\n", p.name.c_str(),
+                  format_number(p.nominal).c_str(), format_number(p.value).c_str(),
+                  percent(p.log_std).c_str(), p.identifiable ? "" : "prior");
+    out += line;
+  }
+  const auto unidentifiable = m.unidentifiable_parameters();
+  if (!unidentifiable.empty()) {
+    std::string names;
+    for (const auto& n : unidentifiable) names += (names.empty() ? "" : ", ") + n;
+    out += "unidentifiable (posterior std above half the prior's):\n  " + names + "\n";
+  }
+  return out;
+}
+
+std::string fit_text(const std::string& source, const CalibrationDataset& data,
+                     const PoseModel& model, const std::optional<CrossValidationSummary>& cv,
+                     const std::string& output) {
+  std::string out = dataset_line(source, data);
+  if (const auto* q = dynamic_cast<const QuadraticPoseModel*>(&model)) out += quadratic_text(*q);
+  if (const auto* p = dynamic_cast<const PhysicsPoseModel*>(&model)) out += physics_text(*p);
+  const TrainingRange& training = model.training_range();
   out += "training range:\n";
   for (std::size_t j = 0; j < kPoseInputCount; ++j) {
-    const InputRange& r = m.training.inputs[j];
+    const InputRange& r = training.inputs[j];
     const bool joint = j < kPoseJointCount;
     const double k = joint ? 180.0 / 3.14159265358979323846 : 1.0;
     const std::string unit = joint ? " deg" : " kg";
@@ -78,10 +119,10 @@ std::string fit_text(const std::string& source, const CalibrationDataset& data,
                            : ("fixed at " + fixed(r.min * k, 2) + unit).c_str());
     out += line;
   }
-  out += "  frequency   " + fixed(m.training.frequency_hz.min, 3) + " .. " +
-         fixed(m.training.frequency_hz.max, 3) + " Hz\n";
-  out += "  damping     " + fixed(m.training.damping_ratio.min, 5) + " .. " +
-         fixed(m.training.damping_ratio.max, 5) + "\n";
+  out += "  frequency   " + fixed(training.frequency_hz.min, 3) + " .. " +
+         fixed(training.frequency_hz.max, 3) + " Hz\n";
+  out += "  damping     " + fixed(training.damping_ratio.min, 5) + " .. " +
+         fixed(training.damping_ratio.max, 5) + "\n";
   if (cv) {
     const auto& e = cv->errors;
     out += "\ncross-validation: " + std::to_string(cv->folds) + " folds, seed " +
@@ -112,7 +153,15 @@ void register_fit(CLI::App& app) {
       "k-fold cross-validation and write the model file");
   cmd->add_option("dataset", args->dataset, "Calibration dataset CSV (settle calibrate's output)")
       ->required();
-  cmd->add_option("--model", args->model, "Model kind: quadratic (physics: not in this build yet)")
+  cmd->add_option("--model", args->model,
+                  "Model kind: quadratic (the paper's polynomial) or physics (the robot's modal "
+                  "analysis with fitted joint stiffnesses, mass scale and damping; needs --robot)")
+      ->capture_default_str();
+  cmd->add_option("--robot", args->robot,
+                  "physics: the nominal robot description the fit starts from, a name in "
+                  "$SETTLE_DATA_DIR/robots (cr16) or a path to its JSON file");
+  cmd->add_option("--threads", args->threads,
+                  "physics: worker threads for the modal analyses (0: one per core)")
       ->capture_default_str();
   cmd->add_option("-o,--output", args->output, "Model file to write (JSON)");
   cmd->add_option("--folds", args->folds, "Cross-validation folds K >= 2; 0 skips it")
@@ -132,24 +181,42 @@ void register_fit(CLI::App& app) {
                 "override it");
   add_format_option(*cmd, args->format);
   cmd->callback([args] {
-    if (args->model != "quadratic") {
-      throw InvalidArgument("--model '" + args->model +
-                            "' is not available in this build (known: quadratic)");
+    const bool physics = args->model == "physics";
+    if (args->model != "quadratic" && !physics) {
+      throw InvalidArgument("--model '" + args->model + "' is not known (known: quadratic, physics)");
+    }
+    if (physics && args->robot.empty()) {
+      throw InvalidArgument(
+          "--model physics needs --robot NAME|PATH.json: the nominal description to start from");
+    }
+    if (physics && (args->weighted || args->paper || !args->frequency_transform.empty() ||
+                    !args->damping_transform.empty())) {
+      throw InvalidArgument(
+          "--weighted, --paper, --frequency-transform and --damping-transform apply to --model "
+          "quadratic only");
+    }
+    if (!physics && !args->robot.empty()) {
+      throw InvalidArgument("--robot applies to --model physics only");
     }
     if (args->folds == 1) {
       throw InvalidArgument("--folds 1: cross-validation needs at least 2 folds (0 skips it)");
     }
-    const QuadraticFitOptions options = quadratic_options(*args);
-    const CalibrationDataset data = read_calibration_dataset(args->dataset);
-    const QuadraticPoseModel model = fit_quadratic(data, options);
-    std::optional<CrossValidationSummary> cv;
-    if (args->folds > 0) {
-      cv = cross_validate(data, quadratic_fitter(options), {args->folds, args->seed}).summary;
+    PoseModelFitter fitter;
+    if (physics) {
+      PhysicsFitOptions options;
+      options.threads = args->threads;
+      fitter = physics_fitter(read_robot_description(args->robot), args->robot, options);
+    } else {
+      fitter = quadratic_fitter(quadratic_options(*args));
     }
-    if (!args->output.empty()) write_pose_model(args->output, model, cv);
+    const CalibrationDataset data = read_calibration_dataset(args->dataset);
+    const std::unique_ptr<PoseModel> model = fitter(data);
+    std::optional<CrossValidationSummary> cv;
+    if (args->folds > 0) cv = cross_validate(data, fitter, {args->folds, args->seed}).summary;
+    if (!args->output.empty()) write_pose_model(args->output, *model, cv);
     write_output("", args->format == Format::json
-                         ? pose_model_summary_to_json(model, cv) + "\n"
-                         : fit_text(args->dataset, data, model, cv, args->output));
+                         ? pose_model_summary_to_json(*model, cv) + "\n"
+                         : fit_text(args->dataset, data, *model, cv, args->output));
   });
 }
 

@@ -3,7 +3,9 @@
 #include <array>
 #include <charconv>
 #include <cstdio>
+#include <exception>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <numbers>
 
 #include "cli.hpp"
@@ -23,10 +25,11 @@ struct PredictArgs {
   std::string model;
   std::string pose_deg;
   double payload_kg = 0.0;
+  std::size_t modes = 0;
   Format format = Format::text;
 };
 
-JointPose parse_pose_deg(const std::string& text) {
+JointPose parse_pose_deg(const std::string& text, bool check_limits) {
   std::vector<double> angles;
   std::size_t start = 0;
   while (true) {
@@ -50,7 +53,7 @@ JointPose parse_pose_deg(const std::string& text) {
   JointPose pose{};
   for (std::size_t j = 0; j < kPoseJointCount; ++j) {
     const double limit = kCr16JointLimitDeg[j];
-    if (angles[j] < -limit || angles[j] > limit) {
+    if (check_limits && (angles[j] < -limit || angles[j] > limit)) {
       throw InvalidArgument("--pose-deg: joint " + std::to_string(j + 1) + " angle " +
                             format_number(angles[j]) + " deg is outside its limits [" +
                             format_number(-limit) + ", " + format_number(limit) + "] deg (CR16)");
@@ -66,7 +69,8 @@ std::string fixed(double value, int digits) {
   return buffer;
 }
 
-std::string prediction_text(const ModePrediction& p, std::string_view kind) {
+std::string prediction_text(const ModePrediction& p, std::string_view kind,
+                            const std::vector<ModePrediction>& modes) {
   std::string out = "model         " + std::string(kind) + "\n";
   out += "frequency     " + fixed(p.frequency_hz, 4) + " Hz +- " + fixed(p.frequency_std_hz, 4) +
          " Hz (1 std; " + fixed(2 * std::numbers::pi * p.frequency_hz, 3) + " rad/s)\n";
@@ -78,7 +82,27 @@ std::string prediction_text(const ModePrediction& p, std::string_view kind) {
         "clamped       yes: the model's output was not physical; the training extreme is "
         "given with the training spread as std\n";
   }
+  if (!modes.empty()) {
+    out += "\n  #     f [Hz]   std [Hz]      zeta    std\n";
+    for (std::size_t k = 0; k < modes.size(); ++k) {
+      char line[128];
+      std::snprintf(line, sizeof line, "%3zu  %9.4f  %9.4f  %8.5f  %7.5f\n", k + 1,
+                    modes[k].frequency_hz, modes[k].frequency_std_hz, modes[k].damping_ratio,
+                    modes[k].damping_std);
+      out += line;
+    }
+  }
   return out;
+}
+
+std::string prediction_json(const ModePrediction& p, const std::vector<ModePrediction>& modes) {
+  if (modes.empty()) return mode_prediction_to_json(p) + "\n";
+  nlohmann::ordered_json j = nlohmann::ordered_json::parse(mode_prediction_to_json(p));
+  j["modes"] = nlohmann::ordered_json::array();
+  for (const ModePrediction& m : modes) {
+    j["modes"].push_back(nlohmann::ordered_json::parse(mode_prediction_to_json(m)));
+  }
+  return j.dump(2) + "\n";
 }
 
 }  // namespace
@@ -91,18 +115,34 @@ void register_predict(CLI::App& app) {
   cmd->add_option("--pose-deg", args->pose_deg, "Joint angles a,b,c,d,e,f [deg]")->required();
   cmd->add_option("--payload-kg", args->payload_kg, "Payload on the flange [kg], 0 to 16")
       ->required();
+  cmd->add_option("--modes", args->modes,
+                  "Also predict the lowest N modes (JSON: a \"modes\" array); a model that "
+                  "describes one mode (quadratic) gives that one")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{6}));
   add_format_option(*cmd, args->format);
   cmd->callback([args] {
-    const JointPose pose = parse_pose_deg(args->pose_deg);
+    // A physics model checks the pose and payload against its own robot's limits; a bad model
+    // file is reported after the arguments, as before.
+    PoseModelFile file;
+    std::exception_ptr file_error;
+    try {
+      file = read_pose_model(args->model);
+    } catch (const Error&) {
+      file_error = std::current_exception();
+    }
+    const bool physics = file.model && file.model->kind() == "physics";
+    const JointPose pose = parse_pose_deg(args->pose_deg, !physics);
     if (!std::isfinite(args->payload_kg) || args->payload_kg < 0.0 ||
-        args->payload_kg > kCr16MaxPayloadKg) {
+        (!physics && args->payload_kg > kCr16MaxPayloadKg)) {
       throw InvalidArgument("--payload-kg " + format_number(args->payload_kg) + " must be in [0, " +
                             format_number(kCr16MaxPayloadKg) + "] kg (CR16)");
     }
-    const PoseModelFile file = read_pose_model(args->model);
+    if (file_error) std::rethrow_exception(file_error);
     const ModePrediction p = file.model->predict(pose, args->payload_kg);
-    write_output("", args->format == Format::json ? mode_prediction_to_json(p) + "\n"
-                                                  : prediction_text(p, file.model->kind()));
+    std::vector<ModePrediction> modes;
+    if (args->modes > 0) modes = file.model->predict_modes(pose, args->payload_kg, args->modes);
+    write_output("", args->format == Format::json ? prediction_json(p, modes)
+                                                  : prediction_text(p, file.model->kind(), modes));
   });
 }
 
