@@ -328,12 +328,10 @@ std::string description_mismatch(const json& recorded, const RobotDescription& d
     return differs("mass_scale", recorded.at("mass_scale").get<double>(), d.mass_scale);
   }
   if (recorded.at("damping_beta_s").get<double>() != d.damping_beta_s) {
-    return differs("damping_beta_s", recorded.at("damping_beta_s").get<double>(),
-                   d.damping_beta_s);
+    return differs("damping_beta_s", recorded.at("damping_beta_s").get<double>(), d.damping_beta_s);
   }
   if (recorded.at("payload_max_kg").get<double>() != d.payload.max_kg) {
-    return differs("payload max_kg", recorded.at("payload_max_kg").get<double>(),
-                   d.payload.max_kg);
+    return differs("payload max_kg", recorded.at("payload_max_kg").get<double>(), d.payload.max_kg);
   }
   const json& joints = recorded.at("joints");
   if (!joints.is_array() || joints.size() != d.joints.size()) {
@@ -349,15 +347,15 @@ std::string description_mismatch(const json& recorded, const RobotDescription& d
              "' when the model was fitted";
     }
     if (then.at("law").get<std::string>() != to_string(now.stiffness.law)) {
-      return "joint " + name + "'s law is " + std::string(to_string(now.stiffness.law)) +
-             " now, " + then.at("law").get<std::string>() + " when the model was fitted";
+      return "joint " + name + "'s law is " + std::string(to_string(now.stiffness.law)) + " now, " +
+             then.at("law").get<std::string>() + " when the model was fitted";
     }
     const auto k = fixed_array<3>(then.at("stiffness_nm_per_rad"), "stiffness_nm_per_rad");
     const auto t = fixed_array<2>(then.at("thresholds_nm"), "thresholds_nm");
     for (std::size_t c = 0; c < 3; ++c) {
       if (k[c] != now.stiffness.stiffness_nm_per_rad[c]) {
-        return differs(("joint " + name + " K" + std::to_string(c + 1) + " [Nm/rad]").c_str(),
-                       k[c], now.stiffness.stiffness_nm_per_rad[c]);
+        return differs(("joint " + name + " K" + std::to_string(c + 1) + " [Nm/rad]").c_str(), k[c],
+                       now.stiffness.stiffness_nm_per_rad[c]);
       }
     }
     for (std::size_t c = 0; c < 2; ++c) {

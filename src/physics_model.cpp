@@ -4,9 +4,11 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <exception>
 #include <limits>
 #include <map>
+#include <numbers>
 #include <optional>
 #include <span>
 #include <thread>
@@ -24,6 +26,10 @@ using Eigen::Index;
 // ~1 % of the joint stiffness), so a 1e-4 step gives slopes to ~1e-8 and a truncation error of
 // ~1e-4 of the slope.
 constexpr double kStep = 1e-4;
+// Stops the mass-scale search fits (an evenly strided subset of the dataset).
+constexpr std::size_t kProfileSamples = 120;
+// Bound on the hold-segments-and-descend passes of one fit round (they settle in 2–4).
+constexpr std::size_t kSegmentPasses = 8;
 // Damping ratios at or above this are clamped (an overdamped high mode is no Mode).
 constexpr double kMaxDamping = 0.99;
 
@@ -83,7 +89,48 @@ struct ModeTable {
   std::size_t error_query = 0;
   std::vector<double> log_f;
   std::vector<double> log_z;
+  // Segment (0, 1, 2) of each hinge's stiffness law at each query's equilibrium, query-major.
+  std::vector<std::uint8_t> segments;
 };
+
+// The segment of a law a spring torque falls in, as JointStiffness::evaluate() picks it.
+std::uint8_t segment_of(const JointStiffness& s, double torque_nm) {
+  if (s.law == StiffnessLaw::linear) return 0;
+  const double a = std::abs(torque_nm);
+  return a < s.threshold_nm[0] ? 0 : a < s.threshold_nm[1] ? 1 : 2;
+}
+
+// Robot::modes() with each hinge's tangent stiffness taken from a given segment of its law
+// instead of the one its equilibrium torque falls in (the same when they agree): with the
+// segments held, ln f is smooth in every parameter (see fit_physics). Writes the lowest
+// `count` (ln f, ln ζ) and the equilibrium's own segments.
+void held_modes(const Robot& robot, const JointPose& q, const std::uint8_t* hold, std::size_t count,
+                double* log_f, double* log_z, std::uint8_t* natural) {
+  StaticState rest = robot.equilibrium(std::span<const double>(q.data(), q.size()));
+  const auto& springs = robot.springs();
+  for (std::size_t i = 0; i < springs.size(); ++i) {
+    const JointStiffness& law = springs[i].stiffness;
+    natural[i] = segment_of(law, rest.torque_nm[i]);
+    rest.tangent_nm_per_rad[i] =
+        law.stiffness_nm_per_rad[law.law == StiffnessLaw::linear ? 0 : hold[i]];
+  }
+  const Eigen::MatrixXd M = robot.mass_matrix(rest.link_rad);
+  const Eigen::MatrixXd K = robot.effective_stiffness(rest);
+  const Eigen::MatrixXd D = robot.damping_matrix(rest);
+  const Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> eig(K, M);
+  if (eig.info() != Eigen::Success || !(eig.eigenvalues()[0] > 0.0)) {
+    throw NoResult("robot '" + robot.description().name +
+                   "': no stable modes with the held stiffness segments");
+  }
+  const auto n = eig.eigenvalues().size();
+  for (std::size_t k = 0; k < count; ++k) {
+    const Index c = std::min(static_cast<Index>(k), n - 1);
+    const double w = std::sqrt(eig.eigenvalues()[c]);
+    const Eigen::VectorXd phi = eig.eigenvectors().col(c);
+    log_f[k] = std::log(w / (2 * std::numbers::pi));
+    log_z[k] = std::log(phi.dot(D * phi) / (2 * w));
+  }
+}
 
 // The parameterised robot: the nominal description, the parameter layout, the payloads.
 struct Problem {
@@ -95,6 +142,14 @@ struct Problem {
   unsigned threads = 1;
   // Step of the mass scale's central difference (see jacobian()).
   double mass_step = kStep;
+  // Segments held per query and hinge (ModeTable::segments' layout), or null: Robot::modes().
+  const std::vector<std::uint8_t>* hold = nullptr;
+  // Hinges of the robot (size of a query's segment block).
+  std::size_t dof = 0;
+  // Parameters held where they are (no Jacobian column); empty: none.
+  std::vector<bool> fixed;
+
+  bool is_fixed(std::size_t p) const { return !fixed.empty() && fixed[p]; }
 
   RobotDescription describe(const Eigen::VectorXd& theta) const {
     RobotDescription d = *nominal;
@@ -139,6 +194,7 @@ struct Problem {
     for (std::size_t t = 0; t < t_count; ++t) {
       tables[t].log_f.assign(q_count * modes, 0.0);
       tables[t].log_z.assign(q_count * modes, 0.0);
+      tables[t].segments.assign(q_count * dof, 0);
       for (std::size_t g = 0; g < g_count && !tables[t].error; ++g) {
         tables[t].error = build_errors[t * g_count + g];
       }
@@ -150,14 +206,25 @@ struct Problem {
       if (tables[t].error) return;
       try {
         const Query& query = queries[q];
+        const Robot& robot = *robots[t * g_count + query.payload_group];
+        ModeTable& table = tables[t];
+        if (hold != nullptr) {
+          held_modes(robot, query.pose_rad, hold->data() + q * dof, modes,
+                     table.log_f.data() + q * modes, table.log_z.data() + q * modes,
+                     table.segments.data() + q * dof);
+          return;
+        }
         const ModalAnalysis a =
-            robots[t * g_count + query.payload_group]->modes(std::span<const double>(
-                query.pose_rad.data(), query.pose_rad.size()));
+            robot.modes(std::span<const double>(query.pose_rad.data(), query.pose_rad.size()));
         for (std::size_t k = 0; k < modes; ++k) {
           const ElasticMode& m = a.modes[std::min(k, a.modes.size() - 1)];
-          tables[t].log_f[q * modes + k] = std::log(m.frequency_hz);
+          table.log_f[q * modes + k] = std::log(m.frequency_hz);
           // ζ = 0 only with β = 0; ln 0 = −∞ is kept out of every sum by the callers.
-          tables[t].log_z[q * modes + k] = std::log(m.damping_ratio);
+          table.log_z[q * modes + k] = std::log(m.damping_ratio);
+        }
+        for (std::size_t h = 0; h < dof && h < a.rest.torque_nm.size(); ++h) {
+          table.segments[q * dof + h] =
+              segment_of(robot.springs()[h].stiffness, a.rest.torque_nm[h]);
         }
       } catch (...) {
         query_errors[i] = std::current_exception();
@@ -188,7 +255,7 @@ struct Problem {
     std::vector<Eigen::VectorXd> thetas;
     std::vector<std::pair<std::size_t, int>> which;  // parameter, direction (+1 or −1)
     for (std::size_t p = 0; p < layout.size(); ++p) {
-      if (layout[p].kind == PhysicsParameterKind::damping_beta) continue;
+      if (layout[p].kind == PhysicsParameterKind::damping_beta || is_fixed(p)) continue;
       for (int dir : {+1, -1}) {
         if (dir < 0 && !central && layout[p].kind != PhysicsParameterKind::mass_scale) continue;
         Eigen::VectorXd t = theta;
@@ -208,6 +275,7 @@ struct Problem {
     d_log_z = Eigen::MatrixXd::Zero(rows, cols);
     for (std::size_t p = 0; p < layout.size(); ++p) {
       const auto c = static_cast<Index>(p);
+      if (is_fixed(p)) continue;
       if (layout[p].kind == PhysicsParameterKind::damping_beta) {
         d_log_z.col(c).setOnes();
         continue;
@@ -220,8 +288,7 @@ struct Problem {
       }
       for (Index r = 0; r < rows; ++r) {
         const auto ru = static_cast<std::size_t>(r);
-        const double h =
-            layout[p].kind == PhysicsParameterKind::mass_scale ? mass_step : kStep;
+        const double h = layout[p].kind == PhysicsParameterKind::mass_scale ? mass_step : kStep;
         auto slope = [&](const std::vector<double>& b, const std::vector<double>* up,
                          const std::vector<double>* down) {
           const double forward = ((*up)[ru] - b[ru]) / h;
@@ -269,17 +336,15 @@ std::vector<PhysicsParameter> parameter_layout(const RobotDescription& nominal,
 Eigen::VectorXd theta_of(const std::vector<PhysicsParameter>& parameters, bool nominal) {
   Eigen::VectorXd theta(static_cast<Index>(parameters.size()));
   for (std::size_t p = 0; p < parameters.size(); ++p) {
-    theta[static_cast<Index>(p)] =
-        std::log(nominal ? parameters[p].nominal : parameters[p].value);
+    theta[static_cast<Index>(p)] = std::log(nominal ? parameters[p].nominal : parameters[p].value);
   }
   return theta;
 }
 
 std::size_t frequency_parameter_count(const std::vector<PhysicsParameter>& layout) {
-  return static_cast<std::size_t>(
-      std::count_if(layout.begin(), layout.end(), [](const PhysicsParameter& p) {
-        return p.kind != PhysicsParameterKind::damping_beta;
-      }));
+  return static_cast<std::size_t>(std::count_if(
+      layout.begin(), layout.end(),
+      [](const PhysicsParameter& p) { return p.kind != PhysicsParameterKind::damping_beta; }));
 }
 
 std::string describe_error(const std::exception_ptr& e) {
@@ -339,8 +404,7 @@ Eigen::MatrixXd residual_jacobian(const FitData& data, std::size_t modes,
 }
 
 // Nearest of the lowest `modes` predicted modes in ln f, per sample.
-std::vector<std::size_t> associate(const FitData& data, const ModeTable& table,
-                                   std::size_t modes) {
+std::vector<std::size_t> associate(const FitData& data, const ModeTable& table, std::size_t modes) {
   std::vector<std::size_t> mode(data.log_f.size(), 0);
   for (std::size_t i = 0; i < data.log_f.size(); ++i) {
     double best = std::numeric_limits<double>::infinity();
@@ -439,9 +503,7 @@ std::string PhysicsParameter::to_string() const {
 }
 
 void PhysicsFitOptions::validate() const {
-  auto bad = [](const std::string& what) {
-    throw InvalidArgument("physics fit options: " + what);
-  };
+  auto bad = [](const std::string& what) { throw InvalidArgument("physics fit options: " + what); };
   if (!(prior_log_std > 0.0) || !std::isfinite(prior_log_std)) {
     bad("prior_log_std " + format_number(prior_log_std) + " must be finite and > 0");
   }
@@ -460,8 +522,7 @@ void PhysicsFitOptions::validate() const {
     bad("min_joint_range_rad " + format_number(min_joint_range_rad) + " must be finite and >= 0");
   }
   if (!(min_payload_range_kg >= 0.0) || !std::isfinite(min_payload_range_kg)) {
-    bad("min_payload_range_kg " + format_number(min_payload_range_kg) +
-        " must be finite and >= 0");
+    bad("min_payload_range_kg " + format_number(min_payload_range_kg) + " must be finite and >= 0");
   }
 }
 
@@ -518,6 +579,7 @@ std::vector<ModePrediction> PhysicsPoseModel::predict_modes(const JointPose& pos
   robot.check_pose(std::span<const double>(pose_rad.data(), pose_rad.size()),
                    "physics pose model: pose");
   problem.modes = std::min(count, robot.dof());
+  problem.dof = robot.dof();
   const ModeTable base = problem.evaluate({theta}).front();
   if (base.error) std::rethrow_exception(base.error);
 
@@ -568,9 +630,8 @@ void PhysicsPoseModel::validate() const {
   for (std::size_t j = 0; j < kPoseInputCount; ++j) {
     const InputRange& in = training.inputs[j];
     if (!std::isfinite(in.min) || !std::isfinite(in.max) || in.min > in.max) {
-      bad("training range of " + std::string(pose_input_names()[j]) + " [" +
-          format_number(in.min) + ", " + format_number(in.max) +
-          "] must be finite with min <= max");
+      bad("training range of " + std::string(pose_input_names()[j]) + " [" + format_number(in.min) +
+          ", " + format_number(in.max) + "] must be finite with min <= max");
     }
   }
   std::vector<std::string> seen;
@@ -602,8 +663,7 @@ void PhysicsPoseModel::validate() const {
       }
     }
     if (!std::isfinite(p.log_std) || p.log_std < 0.0) {
-      bad("parameter " + p.name + ": std " + format_number(p.log_std) +
-          " must be finite and >= 0");
+      bad("parameter " + p.name + ": std " + format_number(p.log_std) + " must be finite and >= 0");
     }
   }
   const std::size_t n = parameters.size();
@@ -674,6 +734,7 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
   problem.nominal = &nominal;
   problem.threads = thread_count(options.threads);
   problem.modes = std::min(options.associated_modes, check.dof());
+  problem.dof = check.dof();
   FitData data;
   std::map<double, std::size_t> groups;
   std::size_t damping_samples = 0;
@@ -686,8 +747,7 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
                             " kg is above robot '" + nominal.name + "''s maximum " +
                             format_number(nominal.payload.max_kg) + " kg");
     }
-    check.check_pose(std::span<const double>(s.pose_rad.data(), s.pose_rad.size()),
-                     what + " pose");
+    check.check_pose(std::span<const double>(s.pose_rad.data(), s.pose_rad.size()), what + " pose");
     const auto [it, added] = groups.emplace(s.payload_kg, groups.size());
     if (added) problem.payloads_kg.push_back(s.payload_kg);
     problem.queries.push_back({s.pose_rad, it->second});
@@ -702,8 +762,9 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
                    std::to_string(dataset.failed_count()) + " failed)");
   }
   if (options.fit_damping && damping_samples == 0) {
-    throw InvalidArgument("physics pose model: no identified sample has a damping ratio > 0 to "
-                          "fit damping_beta_s to");
+    throw InvalidArgument(
+        "physics pose model: no identified sample has a damping ratio > 0 to "
+        "fit damping_beta_s to");
   }
   data.mode.assign(n, 0);
 
@@ -753,32 +814,37 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
   Eigen::MatrixXd d_log_f;
   Eigen::MatrixXd d_log_z;
   const std::size_t z_params = options.fit_damping ? 1 : 0;
-  // Levenberg–Marquardt at the current association, weights and mass step, until a step no
-  // longer lowers the cost by `tolerance` (relative), predicted or actual.
-  auto descend = [&](double tolerance) {
-    Eigen::VectorXd r = residuals(data, table, problem.modes, theta, theta0, problem.layout);
+  // Levenberg–Marquardt on (pb, fd) from th (tb its modes) until a step no longer lowers the
+  // cost by `tolerance` (relative), predicted or actual, or `budget` iterations are used.
+  // Returns the iterations used.
+  auto lm = [&](const Problem& pb, const FitData& fd, Eigen::VectorXd& th, ModeTable& tb,
+                double tolerance, std::size_t budget) {
+    Eigen::VectorXd r = residuals(fd, tb, pb.modes, th, theta0, pb.layout);
     double cost = r.squaredNorm();
     double lambda = 1e-3;
-    for (bool converged = false; !converged;) {
-      if (iterations == options.max_iterations) {
-        throw NoResult("physics pose model: the fit did not converge in " +
-                       std::to_string(options.max_iterations) + " iterations (cost " +
-                       format_number(cost) + "); check the nominal description and the data");
-      }
-      ++iterations;
-      if (!problem.jacobian(theta, table, d_log_f, d_log_z)) {
+    std::size_t used = 0;
+    Eigen::MatrixXd df;
+    Eigen::MatrixXd dz;
+    for (bool converged = false; !converged && used < budget;) {
+      ++used;
+      if (!pb.jacobian(th, tb, df, dz)) {
         throw NoResult("physics pose model: a parameter step of " +
-                       format_number(std::max(kStep, problem.mass_step)) +
+                       format_number(std::max(kStep, pb.mass_step)) +
                        " leaves the robot without a stable equilibrium at a sample");
       }
-      const Eigen::MatrixXd J =
-          residual_jacobian(data, problem.modes, d_log_f, d_log_z, problem.layout);
-      const Eigen::MatrixXd A = J.transpose() * J;
+      const Eigen::MatrixXd J = residual_jacobian(fd, pb.modes, df, dz, pb.layout);
+      Eigen::MatrixXd A = J.transpose() * J;
       const Eigen::VectorXd g = J.transpose() * r;
+      for (std::size_t j = 0; j < pb.layout.size(); ++j) {
+        if (pb.is_fixed(j)) A(static_cast<Index>(j), static_cast<Index>(j)) = 1.0;
+      }
       for (bool accepted = false; !accepted;) {
         Eigen::MatrixXd damped = A;
         damped.diagonal() += lambda * A.diagonal();
-        const Eigen::VectorXd step = damped.ldlt().solve(-g);
+        Eigen::VectorXd step = damped.ldlt().solve(-g);
+        for (std::size_t j = 0; j < pb.layout.size(); ++j) {
+          if (pb.is_fixed(j)) step[static_cast<Index>(j)] = 0.0;
+        }
         // The decrease the linearised model promises; below the tolerance there is nothing
         // left to gain at this resolution.
         const double predicted = -(2.0 * g.dot(step) + step.dot(A * step));
@@ -786,17 +852,16 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
           converged = true;
           break;
         }
-        const Eigen::VectorXd trial = theta + step;
-        const ModeTable t = problem.evaluate({trial}).front();
+        const Eigen::VectorXd trial = th + step;
+        const ModeTable t = pb.evaluate({trial}).front();
         const Eigen::VectorXd rt =
-            t.error ? Eigen::VectorXd()
-                    : residuals(data, t, problem.modes, trial, theta0, problem.layout);
+            t.error ? Eigen::VectorXd() : residuals(fd, t, pb.modes, trial, theta0, pb.layout);
         const double trial_cost =
             t.error ? std::numeric_limits<double>::infinity() : rt.squaredNorm();
         if (trial_cost < cost) {
           converged = (cost - trial_cost) <= tolerance * cost;
-          theta = trial;
-          table = t;
+          th = trial;
+          tb = t;
           r = rt;
           cost = trial_cost;
           lambda = std::max(lambda * 0.3, 1e-9);
@@ -810,20 +875,97 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
         }
       }
     }
+    return used;
   };
-  // The mass scale moves samples across the stiffness laws' thresholds, so the cost is a
-  // staircase in it: a slope at 1e-4 sees only the step it stands on and the descent stalls
-  // on a ledge (measured: a CV fold from the ×1.3 start stopped at 3.5 % residual spread).
-  // The first round therefore starts with a secant over ±10 % in the mass scale, which sees the
-  // trend through the steps, and refines it to the smooth 1e-4 by factors of ~3.
-  const std::vector<double> coarse_to_fine =
-      options.fit_mass_scale ? std::vector<double>{0.1, 0.03, 0.01, 3e-3, 1e-3, kStep}
-                             : std::vector<double>{kStep};
-  for (std::size_t round = 0; round < options.max_rounds; ++round) {
-    for (double h : round == 0 ? coarse_to_fine : std::vector<double>{kStep}) {
-      problem.mass_step = h;
-      descend(h > kStep ? std::max(options.tolerance, 1e-4) : options.tolerance);
+  // The main descent: counts against options.max_iterations and fails when it runs out.
+  auto descend = [&](double tolerance) {
+    const std::size_t budget = options.max_iterations - iterations;
+    const std::size_t used = lm(problem, data, theta, table, tolerance, budget + 1);
+    if (used > budget) {
+      throw NoResult("physics pose model: the fit did not converge in " +
+                     std::to_string(options.max_iterations) +
+                     " iterations; check the nominal description and the data");
     }
+    iterations += used;
+  };
+  // The mass scale is searched globally first. Its gravity torques select each sample's
+  // segment of the stiffness laws, so every interval of mass scales between two threshold
+  // crossings has its own smooth optimum of the stiffness scales, and a local descent from a
+  // wrong mass ends in the optimum of a wrong interval (measured: from a ×1.25 start, 1.4 %
+  // from the true mass scale with a residual spread of 0.56 % on noise-free data). For a
+  // grid of mass scales, coarse to fine (±50 % in 10 % steps, then ±10 % in 2 %, ±2 % in
+  // 0.5 %), the stiffness scales and β are fitted by two Gauss–Newton steps on an evenly
+  // strided subset of at most kProfileSamples stops, and the best mass scale is kept.
+  if (options.fit_mass_scale) {
+    const auto pm = static_cast<Index>(p - (options.fit_damping ? 2 : 1));
+    Problem sub = problem;
+    sub.fixed.assign(p, false);
+    sub.fixed[static_cast<std::size_t>(pm)] = true;
+    FitData sub_data;
+    sub.queries.clear();
+    const std::size_t stride = (n + kProfileSamples - 1) / kProfileSamples;
+    for (std::size_t i = 0; i < n; i += stride) {
+      sub.queries.push_back(problem.queries[i]);
+      sub_data.log_f.push_back(data.log_f[i]);
+      sub_data.log_z.push_back(data.log_z[i]);
+    }
+    sub_data.mode.assign(sub.queries.size(), 0);
+    Eigen::VectorXd best = theta;
+    double best_cost = std::numeric_limits<double>::infinity();
+    for (const auto& [half_width, step] : {std::pair{0.5, 0.1}, {0.1, 0.02}, {0.02, 0.005}}) {
+      const double centre = best[pm];
+      Eigen::VectorXd th = best;
+      const auto count = static_cast<int>(std::lround(half_width / step));
+      for (int k = -count; k <= count; ++k) {
+        th[pm] = centre + k * step;
+        ModeTable tb = sub.evaluate({th}).front();
+        if (tb.error) continue;
+        lm(sub, sub_data, th, tb, 1e-6, 2);
+        const double c = residuals(sub_data, tb, sub.modes, th, theta0, sub.layout).squaredNorm();
+        if (c < best_cost) {
+          best_cost = c;
+          best = th;
+        }
+      }
+    }
+    theta = best;
+    table = problem.evaluate({theta}).front();
+    if (table.error) {
+      throw NoResult(
+          "physics pose model: the mass-scale search ended where the robot has no "
+          "modal analysis at a sample: " +
+          describe_error(table.error));
+    }
+  }
+  // The mass scale moves samples across the stiffness laws' thresholds (their gravity torque
+  // scales with it), where the tangent stiffness and so ln f jump: the cost is a staircase in
+  // the mass scale, and a descent on it stalls on a ledge (measured: from ×1.25 and ×1.3 starts,
+  // stops at 0.5–3.5 % residual spread). So each fit holds every sample's segments where its
+  // equilibrium puts them at the current parameters, which makes the cost smooth, descends,
+  // re-reads the segments at the new parameters and repeats until they no longer change (as
+  // the mode association, one level down); a last descent on Robot::modes itself polishes.
+  auto fit_segments = [&] {
+    std::vector<std::uint8_t> held;
+    for (std::size_t pass = 0; pass < kSegmentPasses; ++pass) {
+      held = table.segments;
+      problem.hold = &held;
+      table = problem.evaluate({theta}).front();
+      if (table.error) break;  // the held model has no modes here: polish on the real one
+      descend(options.tolerance);
+      problem.hold = nullptr;
+      table = problem.evaluate({theta}).front();
+      if (table.error) {
+        throw NoResult("physics pose model: the fitted robot has no modal analysis at a sample: " +
+                       describe_error(table.error));
+      }
+      if (table.segments == held) break;
+    }
+    problem.hold = nullptr;
+    table = problem.evaluate({theta}).front();
+    descend(options.tolerance);
+  };
+  for (std::size_t round = 0; round < options.max_rounds; ++round) {
+    fit_segments();
     // Re-associate and re-weight; stop when neither changes the problem (round 1 always
     // continues: its association and weights were assumptions).
     const std::vector<std::size_t> mode = associate(data, table, problem.modes);
@@ -845,9 +987,12 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
   const auto [sf, sz] = spreads(data, table, problem.modes, f_params, z_params);
   data.s_f = std::max(sf, 1e-9);
   data.s_z = std::max(sz, 1e-9);
-  const Eigen::MatrixXd J = residual_jacobian(data, problem.modes, d_log_f, d_log_z, problem.layout);
-  Eigen::MatrixXd C = (J.transpose() * J).ldlt().solve(
-      Eigen::MatrixXd::Identity(static_cast<Index>(p), static_cast<Index>(p)));
+  const Eigen::MatrixXd J =
+      residual_jacobian(data, problem.modes, d_log_f, d_log_z, problem.layout);
+  Eigen::MatrixXd C =
+      (J.transpose() * J)
+          .ldlt()
+          .solve(Eigen::MatrixXd::Identity(static_cast<Index>(p), static_cast<Index>(p)));
   C = 0.5 * (C + C.transpose()).eval();
   // Conditioning of what the data alone determine (the prior rows would hide a degeneracy).
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(J.topRows(static_cast<Index>(2 * n)));

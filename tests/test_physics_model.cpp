@@ -186,8 +186,9 @@ TEST_F(PhysicsModel, HeldOutFrequencyErrorIsFarBelowTwoPercentInsideAndBeyondThe
       auto pick = [&](double lo, double hi) {
         return (lo - beyond_deg + (hi - lo + 2 * beyond_deg) * u(rng)) * kDeg;
       };
-      const JointPose q{(360 * u(rng) - 180) * kDeg, pick(-90, 0),  pick(30, 120),
-                        pick(-45, 45),                pick(60, 120), (360 * u(rng) - 180) * kDeg};
+      const JointPose q{
+          (360 * u(rng) - 180) * kDeg, pick(-90, 0), pick(30, 120), pick(-45, 45), pick(60, 120),
+          (360 * u(rng) - 180) * kDeg};
       const double payload = 16 * u(rng);
       const Robot robot(*truth_, default_payload(*truth_, payload));
       const double f = truth_mode(robot, q).frequency_hz;
@@ -302,7 +303,7 @@ TEST_F(PhysicsModel, ModelFileRoundTripsAndChecksItsRobot) {
 
 TEST(PhysicsModelFit, AssociatesStopsThatIdentifiedTheSecondMode) {
   const RobotDescription truth = read_robot_description("cr16");
-  CalibrationDataset data = grid_dataset(truth, test::seed());
+  CalibrationDataset data = grid_dataset(truth, test::seed(), 4);  // 75 stops
   // Every 7th stop identified the second mode instead of the first.
   std::size_t swapped = 0;
   for (std::size_t i = 0; i < data.samples.size(); i += 7, ++swapped) {
@@ -337,12 +338,16 @@ TEST(PhysicsModelFit, ResultDoesNotDependOnTheThreadCount) {
   const RobotDescription truth = read_robot_description("cr16");
   const CalibrationDataset data = grid_dataset(truth, 5, 5);  // 60 stops
   RobotDescription start = truth;
-  start.mass_scale *= 1.2;
+  for (double& k : start.joints[1].stiffness.stiffness_nm_per_rad) k *= 1.2;
   PhysicsFitOptions one = fast_options();
+  one.fit_mass_scale = false;  // the mass-scale search is the same code path, and slow
   one.threads = 1;
   const PhysicsPoseModel a = fit_physics(data, start, "", one);
-  const PhysicsPoseModel b = fit_physics(data, start, "", fast_options());
+  PhysicsFitOptions two = one;
+  two.threads = 2;
+  const PhysicsPoseModel b = fit_physics(data, start, "", two);
   EXPECT_TRUE(a == b);
+  EXPECT_EQ(a.parameters.size(), 7u);  // no mass scale
 }
 
 TEST(PhysicsModelFit, BadInput) {

@@ -82,13 +82,12 @@ std::string physics_text(const PhysicsPoseModel& m) {
          percent(m.damping_log_std) + " in damping (1 std, relative); " +
          std::to_string(m.higher_mode_samples) +
          " stops matched to a higher mode than the first; condition number " +
-         format_number(m.condition_number) + "\n";
+         fixed(m.condition_number, 0) + "\n";
   out += "parameters (relative std; 'prior' = not determined by the data, held near nominal):\n";
   for (const PhysicsParameter& p : m.parameters) {
     char line[200];
-    std::snprintf(line, sizeof line, "  %-26s %12s -> %-12s +- %9s   %s\n", p.name.c_str(),
-                  format_number(p.nominal).c_str(), format_number(p.value).c_str(),
-                  percent(p.log_std).c_str(), p.identifiable ? "" : "prior");
+    std::snprintf(line, sizeof line, "  %-26s %12.6g -> %-12.6g +- %9s   %s\n", p.name.c_str(),
+                  p.nominal, p.value, percent(p.log_std).c_str(), p.identifiable ? "" : "prior");
     out += line;
   }
   const auto unidentifiable = m.unidentifiable_parameters();
@@ -183,7 +182,8 @@ void register_fit(CLI::App& app) {
   cmd->callback([args] {
     const bool physics = args->model == "physics";
     if (args->model != "quadratic" && !physics) {
-      throw InvalidArgument("--model '" + args->model + "' is not known (known: quadratic, physics)");
+      throw InvalidArgument("--model '" + args->model +
+                            "' is not known (known: quadratic, physics)");
     }
     if (physics && args->robot.empty()) {
       throw InvalidArgument(
