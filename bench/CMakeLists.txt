@@ -21,3 +21,7 @@ settle_warnings(bench_identify)
 add_executable(study_identification study_identification.cpp)
 target_link_libraries(study_identification PRIVATE settle::core)
 settle_warnings(study_identification)
+# The physics-vs-quadratic study of docs/pose_model.md (## Physics model): built, not run by ctest.
+add_executable(physics_model_study physics_model_study.cpp)
+target_link_libraries(physics_model_study PRIVATE settle::twin)
+settle_warnings(physics_model_study)
