@@ -194,10 +194,11 @@ int main(int argc, char** argv) {
     std::printf("  %-24s %10.5g -> %-10.5g +- %.3f %%%s\n", p.name.c_str(), p.nominal, p.value,
                 100 * p.log_std, p.identifiable ? "" : "  (unidentifiable)");
   }
-  std::printf("  %zu LM iterations, residual spread %.3f %% (f), %.2f %% (zeta), %zu stops "
-              "matched to a higher mode\n\n",
-              full.iterations, 100 * full.frequency_log_std, 100 * full.damping_log_std,
-              full.higher_mode_samples);
+  std::printf(
+      "  %zu LM iterations, residual spread %.3f %% (f), %.2f %% (zeta), %zu stops "
+      "matched to a higher mode\n\n",
+      full.iterations, 100 * full.frequency_log_std, 100 * full.damping_log_std,
+      full.higher_mode_samples);
 
   std::printf(
       "| held-out set | model | f median | f P95 | f max | zeta median | zeta P95 | f within "

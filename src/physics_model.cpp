@@ -28,6 +28,10 @@ using Eigen::Index;
 constexpr double kStep = 1e-4;
 // Stops the mass-scale search fits (an evenly strided subset of the dataset).
 constexpr std::size_t kProfileSamples = 120;
+// Gauss–Newton steps of the stiffness scales and β at each mass scale of the search (warm
+// started from the previous point; one step was not enough: 1 of 10 random starts ended at a
+// 10 % residual spread).
+constexpr std::size_t kProfileSteps = 2;
 // Bound on the hold-segments-and-descend passes of one fit round (they settle in 2–4).
 constexpr std::size_t kSegmentPasses = 8;
 // Damping ratios at or above this are clamped (an overdamped high mode is no Mode).
@@ -920,7 +924,7 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
         th[pm] = centre + k * step;
         ModeTable tb = sub.evaluate({th}).front();
         if (tb.error) continue;
-        lm(sub, sub_data, th, tb, 1e-6, 2);
+        lm(sub, sub_data, th, tb, 1e-6, kProfileSteps);
         const double c = residuals(sub_data, tb, sub.modes, th, theta0, sub.layout).squaredNorm();
         if (c < best_cost) {
           best_cost = c;
