@@ -90,7 +90,7 @@ expect_in "$tmp/err" "too few samples for the quadratic model" "too few rows mes
 expect_code 4 "too few rows for the folds" -- fit "$tmp/few.csv" --folds 40
 sed 's/"kind": "quadratic"/"kind": "cubic"/' "$tmp/m.json" >"$tmp/kind.json"
 expect_code 3 "wrong model kind" -- predict --model "$tmp/kind.json" --pose-deg 0,45,60,-60,0,0 --payload-kg 8
-expect_in "$tmp/err" "model kind 'cubic' is not supported (known: quadratic)" "kind message"
+expect_in "$tmp/err" "model kind 'cubic' is not supported (known: quadratic, physics)" "kind message"
 sed 's/"version": 1/"version": 7/' "$tmp/m.json" >"$tmp/version.json"
 expect_code 3 "wrong model version" -- predict --model "$tmp/version.json" --pose-deg 0,45,60,-60,0,0 --payload-kg 8
 expect_in "$tmp/err" "quadratic model version 7 is not supported" "version message"

@@ -724,7 +724,7 @@ TEST(PoseModelIo, ModelFileRejectsWrongKindVersionAndTampering) {
               pose_model_from_json(replaced("\"kind\":\"quadratic\"", "\"kind\":\"cubic\""),
                                    "m.json");
             }),
-            "m.json: model kind 'cubic' is not supported (known: quadratic)");
+            "m.json: model kind 'cubic' is not supported (known: quadratic, physics)");
   EXPECT_EQ(message_of([&] {
               pose_model_from_json(replaced("\"version\":1", "\"version\":2"), "m.json");
             }),
