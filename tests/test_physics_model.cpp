@@ -350,6 +350,23 @@ TEST(PhysicsModelFit, ResultDoesNotDependOnTheThreadCount) {
   EXPECT_EQ(a.parameters.size(), 7u);  // no mass scale
 }
 
+TEST(PhysicsModelFit, StartsBetaFromTheDataWhenTheDescriptionHasNone) {
+  const RobotDescription truth = read_robot_description("cr16");
+  const CalibrationDataset data = grid_dataset(truth, 9, 5);  // 60 stops
+  RobotDescription start = truth;
+  start.damping_beta_s = 0.0;
+  PhysicsFitOptions o = fast_options();
+  o.fit_mass_scale = false;
+  const PhysicsPoseModel m = fit_physics(data, start, "", o);
+  const PhysicsParameter& beta = m.parameters.back();
+  ASSERT_EQ(beta.kind, PhysicsParameterKind::damping_beta);
+  // The prior's centre is the least-squares β at the nominal stiffness, not 0.
+  EXPECT_NEAR(beta.nominal / truth.damping_beta_s, 1.0, 0.05);
+  EXPECT_NEAR(beta.value / truth.damping_beta_s, 1.0, 4 * beta.log_std);
+  o.fit_damping = false;
+  EXPECT_THROW((void)fit_physics(data, start, "", o), InvalidArgument);
+}
+
 TEST(PhysicsModelFit, BadInput) {
   const RobotDescription cr16 = read_robot_description("cr16");
   const CalibrationDataset data = grid_dataset(cr16, 1, 5);

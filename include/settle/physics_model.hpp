@@ -97,14 +97,16 @@ struct PhysicsPoseModel final : PoseModel {
   std::vector<double> covariance;
   /// Residual spread s of ln f: sqrt(Σ r² / residual_dof) over the identified samples.
   double frequency_log_std = 0.0;
-  /// Residual spread of ln ζ: sqrt(Σ r² / (samples − 1)) (the damping has one parameter, β).
+  /// Residual spread of ln ζ: sqrt(Σ r² / (samples − 1)) over the samples with ζ > 0 (the
+  /// damping has one parameter, β; without a fitted β, / samples).
   double damping_log_std = 0.0;
   /// Identified samples minus the parameters that shape the frequency, ≥ 1.
   std::size_t residual_dof = 0;
   /// Identified samples whose frequency was associated with a higher predicted mode than the
   /// first (the identification found the second or third mode at that stop).
   std::size_t higher_mode_samples = 0;
-  /// Levenberg–Marquardt iterations the fit took (over all association rounds).
+  /// Levenberg–Marquardt iterations the fit took (over all association rounds and segment
+  /// passes; the mass-scale search not counted).
   std::size_t iterations = 0;
   /// 2-norm condition number of the weighted data Jacobian (without the prior), columns in
   /// ln-parameters: large when some parameters are nearly unidentifiable.
@@ -156,8 +158,9 @@ struct PhysicsFitOptions {
   /// A measured frequency is matched to the nearest (in ln f) of this many lowest predicted
   /// modes, in [1, 6]; 1 always fits the first mode.
   std::size_t associated_modes = 3;
-  /// Bound on the Levenberg–Marquardt iterations over all rounds, ≥ 1; the fit throws NoResult
-  /// when it has not converged by then.
+  /// Bound on the Levenberg–Marquardt iterations over all rounds and segment passes (the mass
+  /// search's 62 Gauss–Newton steps are bounded by its grid and not counted), ≥ 1; the fit
+  /// throws NoResult when it has not converged by then.
   std::size_t max_iterations = 60;
   /// Bound on the rounds of (associate modes, re-weight, fit), ≥ 1.
   std::size_t max_rounds = 4;
@@ -186,18 +189,27 @@ struct PhysicsFitOptions {
 ///
 /// Residuals: ln f̂ − ln f and ln ζ̂ − ln ζ of each identified sample, each output weighted
 /// equally by 1/s² with s its residual spread from the previous round (0.01 and 0.1 in the
-/// first), plus the prior residuals (θ − θ_nominal)/prior_log_std. Levenberg–Marquardt with
-/// Marquardt's diagonal scaling and a forward-difference Jacobian (central for the mass scale,
-/// whose gravity torque can cross a stiffness threshold; the smaller-magnitude one-sided slope
-/// is taken where they disagree; ∂ln ζ/∂ln β = 1 exactly). Round 1 fits every sample to the
-/// first mode; later rounds associate each sample with the nearest of the lowest
-/// `associated_modes` predicted modes and re-weight, until the association is stable.
+/// first), plus the prior residuals (θ − θ_nominal)/prior_log_std. Steps, each needed by a
+/// measured failure of the plainer fit (docs/pose_model.md, "Physics model"):
+/// 1. a global search of the mass scale (its gravity torques select the stiffness laws'
+///    segments, so the cost has one smooth optimum per interval between threshold crossings):
+///    a coarse-to-fine grid (±50 % in 10 % steps, ±10 % in 2 %, ±2 % in 0.5 %), with the other
+///    parameters fitted by two Gauss–Newton steps on ≤ 120 evenly strided samples at each;
+/// 2. Levenberg–Marquardt (Marquardt's diagonal scaling, forward-difference Jacobian, central
+///    for the mass scale, ∂ln ζ/∂ln β = 1 exactly) with every sample's law segments held at
+///    their equilibrium's, re-read after each descent until they no longer change (≤ 8
+///    passes), then a polish on Robot::modes itself;
+/// 3. rounds of mode association: round 1 fits every sample to the first mode; later rounds
+///    match each sample to the nearest (in ln f) of the lowest `associated_modes` predicted
+///    modes and re-weight, until association and weights are stable (≤ max_rounds).
+/// The covariance uses central differences that take the smaller one-sided slope where the two
+/// disagree (a fitted point often lies on a segment's edge).
 ///
 /// Throws InvalidArgument for bad options, a bad sample (index named), a nominal description
-/// that is not six-axis or not loadable, a sample pose outside the joint limits or a payload
-/// above the robot's maximum; NoResult when there are no more identified samples than
-/// frequency parameters, when the nominal robot has no stable equilibrium at a sample, or when
-/// the fit does not converge within max_iterations.
+/// that is not six-axis, a sample pose outside the joint limits or a payload above the robot's
+/// maximum; InvalidData for a description whose MJCF cannot be loaded; NoResult when there are
+/// no more identified samples than frequency parameters, when the nominal robot has no stable
+/// equilibrium at a sample, or when the descents do not converge within max_iterations.
 PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescription& nominal,
                              std::string robot_source, const PhysicsFitOptions& options = {});
 
