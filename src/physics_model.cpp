@@ -27,11 +27,13 @@ using Eigen::Index;
 // ~1e-4 of the slope.
 constexpr double kStep = 1e-4;
 // Stops the mass-scale search fits (an evenly strided subset of the dataset).
-constexpr std::size_t kProfileSamples = 120;
+constexpr std::size_t kProfileSamples = 60;
 // Gauss–Newton steps of the stiffness scales and β at each mass scale of the search (warm
 // started from the previous point; one step was not enough: 1 of 10 random starts ended at a
 // 10 % residual spread).
 constexpr std::size_t kProfileSteps = 2;
+// Levenberg–Marquardt iterations of the other parameters at the nominal mass scale before it.
+constexpr std::size_t kProfileStartIterations = 20;
 // Bound on the hold-segments-and-descend passes of one fit round (they settle in 2–4).
 constexpr std::size_t kSegmentPasses = 8;
 // Damping ratios at or above this are clamped (an overdamped high mode is no Mode).
@@ -914,7 +916,13 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
       sub_data.log_z.push_back(data.log_z[i]);
     }
     sub_data.mode.assign(sub.queries.size(), 0);
+    // The other parameters first converge at the nominal mass scale, so each point of the
+    // search starts near its own optimum (from a far start, two steps were not enough).
     Eigen::VectorXd best = theta;
+    {
+      ModeTable tb = sub.evaluate({best}).front();
+      if (!tb.error) lm(sub, sub_data, best, tb, 1e-6, kProfileStartIterations);
+    }
     double best_cost = std::numeric_limits<double>::infinity();
     for (const auto& [half_width, step] : {std::pair{0.5, 0.1}, {0.1, 0.02}, {0.02, 0.005}}) {
       const double centre = best[pm];

@@ -159,7 +159,7 @@ struct PhysicsFitOptions {
   /// modes, in [1, 6]; 1 always fits the first mode.
   std::size_t associated_modes = 3;
   /// Bound on the Levenberg–Marquardt iterations over all rounds and segment passes (the mass
-  /// search's 62 Gauss–Newton steps are bounded by its grid and not counted), ≥ 1; the fit
+  /// search's steps are bounded by its grid and not counted), ≥ 1; the fit
   /// throws NoResult when it has not converged by then.
   std::size_t max_iterations = 60;
   /// Bound on the rounds of (associate modes, re-weight, fit), ≥ 1.
@@ -193,8 +193,9 @@ struct PhysicsFitOptions {
 /// measured failure of the plainer fit (docs/pose_model.md, "Physics model"):
 /// 1. a global search of the mass scale (its gravity torques select the stiffness laws'
 ///    segments, so the cost has one smooth optimum per interval between threshold crossings):
-///    a coarse-to-fine grid (±50 % in 10 % steps, ±10 % in 2 %, ±2 % in 0.5 %), with the other
-///    parameters fitted by two Gauss–Newton steps on ≤ 120 evenly strided samples at each;
+///    a coarse-to-fine grid (±50 % in 10 % steps, ±10 % in 2 %, ±2 % in 0.5 %) on ≤ 60 evenly
+///    strided samples, the other parameters converged at the nominal mass scale first, then
+///    refitted by two Gauss–Newton steps at each grid point;
 /// 2. Levenberg–Marquardt (Marquardt's diagonal scaling, forward-difference Jacobian, central
 ///    for the mass scale, ∂ln ζ/∂ln β = 1 exactly) with every sample's law segments held at
 ///    their equilibrium's, re-read after each descent until they no longer change (≤ 8
