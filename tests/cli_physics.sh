@@ -2,25 +2,10 @@
 # The contract of `settle fit --model physics` and `settle predict` on a physics model file, run
 # against the real executable: exit codes, JSON keys, error messages.
 # Usage: cli_physics.sh path/to/settle
-set -u
-settle=$1
-fail=0
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+source "$(dirname "$0")/cli_lib.sh" "$1"
 
-expect_code() {  # expect_code CODE DESCRIPTION -- ARGS...
-  local want=$1 what=$2; shift 3
-  "$settle" "$@" >"$tmp/out" 2>"$tmp/err"
-  local got=$?
-  if [ "$got" != "$want" ]; then
-    echo "FAIL: $what: exit $got, expected $want: settle $*"; cat "$tmp/err"; fail=1
-  fi
-}
 first_number() {  # first_number KEY FILE: the first value of "KEY" in a JSON file
   sed -n "s/.*\"$1\": *\([-0-9.eE+]*\).*/\1/p" "$2" | head -1
-}
-expect_in() {  # expect_in FILE TEXT DESCRIPTION
-  if ! grep -qF -- "$2" "$1"; then echo "FAIL: $3: '$2' not in output:"; cat "$1"; fail=1; fi
 }
 
 # A small dataset from the twin's modal truth (settle modes): 4 x 3 x 2 poses at 0, 8, 16 kg.

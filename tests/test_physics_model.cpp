@@ -182,12 +182,12 @@ TEST_F(PhysicsModel, HeldOutFrequencyErrorIsFarBelowTwoPercentInsideAndBeyondThe
     std::size_t covered = 0, extrapolated = 0;
     const int n = 60;
     for (int i = 0; i < n; ++i) {
-      // The coarse grid: q2 −90 … 0, q3 30 … 120, q4 −45 … 45, q5 60 … 120 deg; q1, q6 free.
+      // The coarse grid: q2 0 … 90, q3 −30 … 90, q4 −30 … 60, q5 0 … 60 deg; q1, q6 free.
       auto pick = [&](double lo, double hi) {
         return (lo - beyond_deg + (hi - lo + 2 * beyond_deg) * u(rng)) * kDeg;
       };
       const JointPose q{
-          (360 * u(rng) - 180) * kDeg, pick(-90, 0), pick(30, 120), pick(-45, 45), pick(60, 120),
+          (360 * u(rng) - 180) * kDeg, pick(0, 90), pick(-30, 90), pick(-30, 60), pick(0, 60),
           (360 * u(rng) - 180) * kDeg};
       const double payload = 16 * u(rng);
       const Robot robot(*truth_, default_payload(*truth_, payload));
@@ -216,7 +216,7 @@ TEST_F(PhysicsModel, HeldOutFrequencyErrorIsFarBelowTwoPercentInsideAndBeyondThe
 
 TEST_F(PhysicsModel, PredictionIsTheFittedRobotsModalAnalysis) {
   // An independent path: Robot::modes of fitted_description() at the same pose and payload.
-  const JointPose q{0.3, -40 * kDeg, 70 * kDeg, 10 * kDeg, 90 * kDeg, -0.5};
+  const JointPose q{0.3, 40 * kDeg, 20 * kDeg, 10 * kDeg, 30 * kDeg, -0.5};
   const RobotDescription fitted = model_->fitted_description();
   const Robot robot(fitted, default_payload(fitted, 5.0));
   const auto modes = model_->predict_modes(q, 5.0, 3);
@@ -236,7 +236,7 @@ TEST_F(PhysicsModel, PredictionIsTheFittedRobotsModalAnalysis) {
 }
 
 TEST_F(PhysicsModel, ExtrapolationIsFlaggedAndWidensTheStd) {
-  const JointPose inside{0.0, -45 * kDeg, 75 * kDeg, 0.0, 90 * kDeg, 0.0};
+  const JointPose inside{0.0, 45 * kDeg, 30 * kDeg, 0.0, 30 * kDeg, 0.0};
   const ModePrediction a = model_->predict(inside, 8.0);
   EXPECT_FALSE(a.extrapolated);
   // Axis 1 and 6 never moved: by symmetry they have no effect and are not flagged.
@@ -244,9 +244,9 @@ TEST_F(PhysicsModel, ExtrapolationIsFlaggedAndWidensTheStd) {
   turned[0] = 2.0;
   turned[5] = -1.0;
   EXPECT_FALSE(model_->predict(turned, 8.0).extrapolated);
-  // Axis 2 at 0 + 45°: d = 1 half-width (45°) beyond its training range [−90°, 0°].
+  // Axis 2 at 90 + 45°: d = 1 half-width (45°) beyond its training range [0°, 90°].
   JointPose out = inside;
-  out[1] = 45 * kDeg;
+  out[1] = 135 * kDeg;
   const ModePrediction b = model_->predict(out, 8.0);
   EXPECT_TRUE(b.extrapolated);
   // The residual part of the variance grows by (1 + d)² = 4.
@@ -264,7 +264,7 @@ TEST_F(PhysicsModel, ModelFileRoundTripsAndChecksItsRobot) {
   ASSERT_NE(back, nullptr);
   EXPECT_TRUE(*back == *model_);
   EXPECT_EQ(file.cross_validation, cv);
-  const JointPose q{0.0, -30 * kDeg, 60 * kDeg, 0.0, 90 * kDeg, 0.0};
+  const JointPose q{0.0, 30 * kDeg, 30 * kDeg, 0.0, 30 * kDeg, 0.0};
   EXPECT_EQ(back->predict(q, 4.0), model_->predict(q, 4.0));
 
   auto expect_invalid = [&](const std::string& doc, const std::string& words) {
@@ -304,15 +304,21 @@ TEST_F(PhysicsModel, ModelFileRoundTripsAndChecksItsRobot) {
 TEST(PhysicsModelFit, AssociatesStopsThatIdentifiedTheSecondMode) {
   const RobotDescription truth = read_robot_description("cr16");
   CalibrationDataset data = grid_dataset(truth, test::seed(), 4);  // 75 stops
-  // Every 7th stop identified the second mode instead of the first.
+  // Every 7th stop identified the second mode instead of the first, at poses where the two are
+  // distinct (the second ≥ 1.2× the first; where they nearly coincide either is plausible, and
+  // the association is left to the fit's own judgement, not counted here).
   std::size_t swapped = 0;
-  for (std::size_t i = 0; i < data.samples.size(); i += 7, ++swapped) {
+  for (std::size_t i = 0; i < data.samples.size(); i += 7) {
     CalibrationSample& s = data.samples[i];
     const Robot robot(truth, default_payload(truth, s.payload_kg));
+    const ElasticMode first = truth_mode(robot, s.pose_rad, 0);
     const ElasticMode second = truth_mode(robot, s.pose_rad, 1);
+    if (second.frequency_hz < 1.2 * first.frequency_hz) continue;
     s.frequency_hz = second.frequency_hz * (1 + 0.003 * (static_cast<double>(i % 3) - 1.0));
     s.damping_ratio = second.damping_ratio;
+    ++swapped;
   }
+  ASSERT_GE(swapped, 8u);
   const auto dir = std::filesystem::temp_directory_path() /
                    ("settle_physics_assoc_" + std::to_string(::getpid()));
   const RobotDescription wrong = read_robot_description(write_wrong_description(dir).string());
@@ -408,7 +414,7 @@ TEST(PhysicsModelFit, BadInput) {
 }
 
 TEST_F(PhysicsModel, PredictRejectsBadInput) {
-  const JointPose q{0.0, -30 * kDeg, 60 * kDeg, 0.0, 90 * kDeg, 0.0};
+  const JointPose q{0.0, 30 * kDeg, 30 * kDeg, 0.0, 30 * kDeg, 0.0};
   JointPose nan_pose = q;
   nan_pose[3] = std::nan("");
   EXPECT_THROW((void)model_->predict(nan_pose, 1.0), InvalidArgument);

@@ -160,8 +160,9 @@ struct PhysicsFitOptions {
   std::size_t associated_modes = 3;
   /// Bound on the Levenberg–Marquardt iterations over all rounds and segment passes (the mass
   /// search's steps are bounded by its grid and not counted), ≥ 1; the fit
-  /// throws NoResult when it has not converged by then.
-  std::size_t max_iterations = 60;
+  /// throws NoResult when it has not converged by then. 200: on the coarse grid from a wrong
+  /// start with a tenth of the stops on the second mode the fit took 71–110.
+  std::size_t max_iterations = 200;
   /// Bound on the rounds of (associate modes, re-weight, fit), ≥ 1.
   std::size_t max_rounds = 4;
   /// Convergence: an iteration whose relative cost decrease is below this and whose largest
