@@ -108,13 +108,17 @@ CsvTable parse_csv(std::string_view text, std::string source) {
   return table;
 }
 
-CsvTable read_csv(const std::filesystem::path& path) {
+std::string read_text_file(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError("cannot open '" + path.string() + "' for reading");
   std::ostringstream buffer;
   buffer << in.rdbuf();
   if (in.bad()) throw IoError("cannot read '" + path.string() + "'");
-  return parse_csv(buffer.str(), path.string());
+  return buffer.str();
+}
+
+CsvTable read_csv(const std::filesystem::path& path) {
+  return parse_csv(read_text_file(path), path.string());
 }
 
 std::string format_csv(const std::vector<std::string>& columns,

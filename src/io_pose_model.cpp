@@ -519,12 +519,7 @@ CalibrationDataset parse_calibration_dataset(std::string_view text, std::string 
 }
 
 CalibrationDataset read_calibration_dataset(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError("cannot open '" + path.string() + "' for reading");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) throw IoError("cannot read '" + path.string() + "'");
-  return parse_calibration_dataset(buffer.str(), path.string());
+  return parse_calibration_dataset(read_text_file(path), path.string());
 }
 
 std::string pose_model_to_json(const PoseModel& model,
@@ -598,12 +593,7 @@ void write_pose_model(const std::filesystem::path& path, const PoseModel& model,
 }
 
 PoseModelFile read_pose_model(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError("cannot open '" + path.string() + "' for reading");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) throw IoError("cannot read '" + path.string() + "'");
-  return pose_model_from_json(buffer.str(), path.string());
+  return pose_model_from_json(read_text_file(path), path.string());
 }
 
 std::string mode_prediction_to_json(const ModePrediction& p, int indent) {

@@ -109,12 +109,7 @@ JointTrajectory read_trajectory_csv(const std::filesystem::path& path) {
     if (std::cin.bad()) throw IoError("cannot read standard input");
     return parse_trajectory_csv(text, "<stdin>");
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError("cannot open '" + path.string() + "' for reading");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) throw IoError("cannot read '" + path.string() + "'");
-  return parse_trajectory_csv(buffer.str(), path.string());
+  return parse_trajectory_csv(read_text_file(path), path.string());
 }
 
 std::string trajectory_to_csv(const JointTrajectory& trajectory) {

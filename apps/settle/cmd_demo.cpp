@@ -23,6 +23,7 @@
 #include "settle/evaluation.hpp"
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
+#include "settle/physics_model.hpp"
 #include "settle/pose_model.hpp"
 #include "settle/twin.hpp"
 #include "svg_plot.hpp"
@@ -129,6 +130,37 @@ std::string table_head(const std::vector<std::string>& cells) {
   std::string s = "<tr>";
   for (const auto& c : cells) s += "<th>" + html_escape(c) + "</th>";
   return s + "</tr>\n";
+}
+
+// The physics model's starting point: cr16.json with its parameters deliberately off, as a
+// vendor's or catalog's values are off from a real arm's (stiffness scales ×0.7 … ×1.5 per
+// joint, link mass ×1.3, damping ×0.7), written to DIR/cr16-nominal.json so that
+// `settle fit DIR/calibration.csv --model physics --robot DIR/cr16-nominal.json` reproduces the
+// fit. Returns its path.
+constexpr double kNominalStiffness[6] = {0.7, 1.4, 0.6, 1.3, 0.8, 1.5};
+constexpr double kNominalMass = 1.3, kNominalDamping = 0.7;
+
+std::filesystem::path write_nominal_description(const std::filesystem::path& dir) {
+  const std::filesystem::path source = data_dir() / "robots" / "cr16.json";
+  nlohmann::json j = nlohmann::json::parse(read_text_file(source));
+  j["name"] = "cr16-nominal";
+  j["title"] = "CR16 nominal description for the demo's physics fit (parameters off on purpose)";
+  j["mjcf"] = (data_dir() / "robots" / j["mjcf"].get<std::string>()).string();
+  j["mass_scale"] = j["mass_scale"].get<double>() * kNominalMass;
+  j["damping_beta_s"] = j["damping_beta_s"].get<double>() * kNominalDamping;
+  for (std::size_t i = 0; i < j["elastic_joints"].size() && i < 6; ++i) {
+    nlohmann::json& k = j["elastic_joints"][i]["stiffness_nm_per_rad"];
+    if (k.is_array()) {
+      for (auto& v : k) v = v.get<double>() * kNominalStiffness[i];
+    } else {
+      k = k.get<double>() * kNominalStiffness[i];
+    }
+  }
+  j["notes"] = "Written by settle demo: data/robots/cr16.json with every joint's stiffness scaled "
+               "by 0.7, 1.4, 0.6, 1.3, 0.8, 1.5, mass_scale x1.3 and damping_beta_s x0.7.";
+  const std::filesystem::path path = dir / "cr16-nominal.json";
+  write_file_atomic(path, j.dump(2) + "\n");
+  return path;
 }
 
 void run_demo(const DemoArgs& args) {
@@ -262,12 +294,69 @@ void run_demo(const DemoArgs& args) {
                             {"cv_frequency_median", cv.summary.errors.frequency.median},
                             {"cv_frequency_p95", cv.summary.errors.frequency.p95},
                             {"cv_damping_median", cv.summary.errors.damping.median}};
+  // The physics model, from a deliberately wrong nominal description.
+  const std::filesystem::path nominal_path =
+      std::filesystem::absolute(write_nominal_description(args.out));
+  const RobotDescription nominal = read_robot_description(nominal_path.string());
+  PhysicsFitOptions po;
+  po.threads = static_cast<unsigned>(threads);
+  const auto tp0 = std::chrono::steady_clock::now();
+  const PhysicsPoseModel physics = fit_physics(ds, nominal, nominal_path.string(), po);
+  const double fit_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tp0).count();
+  std::optional<CrossValidationSummary> pcv;
+  if (!args.quick)
+    pcv = cross_validate(ds, physics_fitter(nominal, nominal_path.string(), po)).summary;
+  write_pose_model(std::filesystem::path(args.out) / "physics.json", physics, pcv);
+  std::snprintf(line, sizeof line,
+                "physics model from %s (stiffness x0.7..x1.5, mass x1.3, damping x0.7 off the "
+                "twin) fitted in %.1f s; %zu stops matched to a higher mode; residual spread "
+                "%.2f %% in f%s -> %s/physics.json\n",
+                nominal_path.filename().c_str(), fit_s, physics.higher_mode_samples,
+                100 * physics.frequency_log_std,
+                pcv ? fmt("; 5-fold CV frequency error median %.2f %%", 100 * pcv->errors.frequency.median)
+                              .c_str()
+                    : "",
+                args.out.c_str());
+  say(line);
+  say("  parameter                 nominal    fitted   twin's value\n");
+  nlohmann::ordered_json params = nlohmann::ordered_json::array();
+  std::string params_h = table_head({"parameter", "nominal (start)", "fitted", "± (relative)",
+                                     "twin's value", "identifiable"});
+  for (const PhysicsParameter& pp : physics.parameters) {
+    // The twin's value of the same parameter, relative to the nominal description.
+    double truth = 1.0;
+    if (pp.kind == PhysicsParameterKind::stiffness_scale) truth = 1.0 / kNominalStiffness[pp.joint];
+    if (pp.kind == PhysicsParameterKind::mass_scale) truth = cr.mass_scale;
+    if (pp.kind == PhysicsParameterKind::damping_beta) truth = cr.damping_beta_s;
+    std::snprintf(line, sizeof line, "  %-24s %9.4g %9.4g  %9.4g%s\n", pp.name.c_str(), pp.nominal,
+                  pp.value, truth, pp.identifiable ? "" : "   (not identifiable: held by the prior)");
+    say(line);
+    params.push_back({{"name", pp.name},
+                      {"nominal", pp.nominal},
+                      {"fitted", pp.value},
+                      {"log_std", pp.log_std},
+                      {"twin", truth},
+                      {"identifiable", pp.identifiable}});
+    params_h += table_row({pp.name, fmt("%.4g", pp.nominal), fmt("%.4g", pp.value),
+                           fmt("%.1f %%", 100 * pp.log_std), fmt("%.4g", truth),
+                           pp.identifiable ? "yes" : "no (prior)"});
+  }
+  results["physics"] = {{"nominal", nominal_path.string()},
+                        {"fit_seconds", fit_s},
+                        {"higher_mode_samples", physics.higher_mode_samples},
+                        {"frequency_log_std", physics.frequency_log_std},
+                        {"parameters", params}};
+  if (pcv) {
+    results["physics"]["cv_frequency_median"] = pcv->errors.frequency.median;
+    results["physics"]["cv_frequency_p95"] = pcv->errors.frequency.p95;
+  }
   say("Table 3   pose q2..q5 [deg]  m   w_pred  w_true  err%  | paper err%   z_pred   z_true   "
-      "err%  | paper err%\n");
+      "err%  | paper err%  | physics w  err%\n");
   nlohmann::ordered_json t3 = nlohmann::ordered_json::array();
-  std::string t3h = table_head({"θ2..θ5 [°]", "m [kg]", "ω̂ [rad/s]", "ω twin [rad/s]", "Δω",
-                                "paper Δω", "ζ̂", "ζ twin", "Δζ", "paper Δζ"});
-  std::vector<ModePrediction> preds;
+  std::string t3h = table_head({"θ2..θ5 [°]", "m [kg]", "ω̂ quadratic [rad/s]", "ω twin [rad/s]",
+                                "Δω", "paper Δω", "ζ̂", "ζ twin", "Δζ", "paper Δζ",
+                                "ω̂ physics [rad/s]", "Δω physics"});
+  std::vector<ModePrediction> preds, ppreds;
   std::vector<Mode> truths;
   for (const PaperPoint& p : kPaperPoints) {
     const Robot robot(cr, default_payload(cr, p.payload_kg));
@@ -275,18 +364,22 @@ void run_demo(const DemoArgs& args) {
     JointPose jp{};
     std::copy(q.begin(), q.end(), jp.begin());
     const ModePrediction pr = model.predict(jp, p.payload_kg);
+    const ModePrediction pp = physics.predict(jp, p.payload_kg);
     const Mode tr = robot.modes(q).modes.front().to_mode();
     preds.push_back(pr);
+    ppreds.push_back(pp);
     truths.push_back(tr);
     const double ew = 100 * std::abs(pr.frequency_hz - tr.frequency_hz) / tr.frequency_hz;
+    const double epw = 100 * std::abs(pp.frequency_hz - tr.frequency_hz) / tr.frequency_hz;
     const double ez = 100 * std::abs(pr.damping_ratio - tr.damping_ratio) / tr.damping_ratio;
     const std::string pose = fmt("%g", p.q_deg[1]) + "/" + fmt("%g", p.q_deg[2]) + "/" +
                              fmt("%g", p.q_deg[3]) + "/" + fmt("%g", p.q_deg[4]);
     std::snprintf(line, sizeof line,
-                  "          %-16s %4.0f  %6.2f  %6.2f  %4.2f  |   %6.2f    %.5f  %.5f  %5.2f  "
-                  "|   %5.2f\n",
+                  "          %-16s %4.0f  %6.2f  %6.2f  %5.2f |   %6.2f    %.5f  %.5f  %5.2f  "
+                  "|   %5.2f  |   %6.2f  %5.2f\n",
                   pose.c_str(), p.payload_kg, pr.mode().omega_rad_s(), tr.omega_rad_s(), ew,
-                  p.omega_err_pct, pr.damping_ratio, tr.damping_ratio, ez, p.zeta_err_pct);
+                  p.omega_err_pct, pr.damping_ratio, tr.damping_ratio, ez, p.zeta_err_pct,
+                  pp.mode().omega_rad_s(), epw);
     say(line);
     t3.push_back({{"pose_deg", p.q_deg},
                   {"payload_kg", p.payload_kg},
@@ -297,12 +390,15 @@ void run_demo(const DemoArgs& args) {
                   {"zeta_pred", pr.damping_ratio},
                   {"zeta_true", tr.damping_ratio},
                   {"zeta_error", ez / 100},
-                  {"paper_zeta_error", p.zeta_err_pct / 100}});
+                  {"paper_zeta_error", p.zeta_err_pct / 100},
+                  {"omega_physics_rad_s", pp.mode().omega_rad_s()},
+                  {"omega_physics_error", epw / 100}});
     t3h += table_row({pose, fmt("%g", p.payload_kg), fmt("%.2f", pr.mode().omega_rad_s()),
                       fmt("%.2f", tr.omega_rad_s()), fmt("%.2f %%", ew),
                       fmt("%.2f %%", p.omega_err_pct), fmt("%.5f", pr.damping_ratio),
                       fmt("%.5f", tr.damping_ratio), fmt("%.2f %%", ez),
-                      fmt("%.2f %%", p.zeta_err_pct)});
+                      fmt("%.2f %%", p.zeta_err_pct), fmt("%.2f", pp.mode().omega_rad_s()),
+                      fmt("%.2f %%", epw)});
   }
   results["table3"] = t3;
 
@@ -328,7 +424,14 @@ void run_demo(const DemoArgs& args) {
           const PaperPoint& p = kPaperPoints[i];
           const Robot robot(cr, default_payload(cr, p.payload_kg));
           std::vector<Shaper> s = evaluation_shapers({&preds[i], 1}, cr_o.command_rate_hz);
-          s.resize(3);  // the paper's three: ZV, ZVD, EI
+          s.resize(3);  // the paper's three: ZV, ZVD, EI, from the quadratic model
+          // Ours: the physics model's two lowest modes, ZVD, EI and EI2 of both.
+          JointPose jp{};
+          const std::vector<double> q = pose_of(p);
+          std::copy(q.begin(), q.end(), jp.begin());
+          const std::vector<Shaper> two = evaluation_shapers(
+              physics.predict_modes(jp, p.payload_kg, 2), cr_o.command_rate_hz);
+          s.insert(s.end(), two.begin() + 1, two.begin() + 4);
           MoveOptions o = cr_o;
           o.seed += i;
           t5runs[i] = compare_shapers(robot, move_to(pose_of(p), p.payload_kg), s, o);
@@ -355,11 +458,15 @@ void run_demo(const DemoArgs& args) {
   for (std::size_t s = 0; s < t4.size(); ++s) {
     const MoveMetrics& m = t4[s];
     const double red = 100 * reduction(t4[0], m);
-    const std::string pp =
-        fmt("%.4f", s ? kPaperCrPeakG * (1 - kPaperCr[s - 1] / 100) : kPaperCrPeakG);
-    const std::string pr = s ? fmt("%.1f %%", kPaperCr[s - 1]) : "/";
-    const std::string pt = s ? fmt("%.2f", kPaperCrTime[s - 1]) : "/";
-    std::snprintf(line, sizeof line, "%-6s %37.4f  %8.1f %%  %14.3f  |  %14s  %9s  %10s\n",
+    // Rows 1–3: the paper's method (quadratic model, first mode) beside the paper's numbers;
+    // rows 4–6: ours (physics model, two modes), which the paper has no counterpart for.
+    const bool paper_row = s >= 1 && s <= 3;
+    const std::string pp = s == 0      ? fmt("%.4f", kPaperCrPeakG)
+                           : paper_row ? fmt("%.4f", kPaperCrPeakG * (1 - kPaperCr[s - 1] / 100))
+                                       : "/";
+    const std::string pr = paper_row ? fmt("%.1f %%", kPaperCr[s - 1]) : "/";
+    const std::string pt = paper_row ? fmt("%.2f", kPaperCrTime[s - 1]) : "/";
+    std::snprintf(line, sizeof line, "%-9s %34.4f  %8.1f %%  %14.3f  |  %14s  %9s  %10s\n",
                   m.shaper.c_str(), m.peak_residual_mps2 / kStandardGravity, red, m.settle_time_s,
                   pp.c_str(), pr.c_str(), pt.c_str());
     say(line);
@@ -372,23 +479,31 @@ void run_demo(const DemoArgs& args) {
                       s ? fmt("%.1f %%", red) : "/", fmt("%.3f", m.settle_time_s), pp, pr, pt});
   }
   results["table4"] = t4j;
-  say("\nTable 5   q2..q5 [deg]   m    ZV %   ZVD %   EI %  | paper ZV %  ZVD %   EI %\n");
+  say("\nTable 5   q2..q5 [deg]   m    ZV %   ZVD %   EI %  | paper ZV %  ZVD %   EI %  | "
+      "physics, 2 modes: ZVD %  EI %  EI2 %\n");
   nlohmann::ordered_json t5 = nlohmann::ordered_json::array();
-  std::string t5h =
-      table_head({"θ2..θ5 [°]", "m [kg]", "ZV", "ZVD", "EI", "paper ZV", "paper ZVD", "paper EI"});
+  std::string t5h = table_head({"θ2..θ5 [°]", "m [kg]", "ZV", "ZVD", "EI", "paper ZV",
+                                "paper ZVD", "paper EI", "ZVD (physics, 2 modes)",
+                                "EI (physics, 2 modes)", "EI2 (physics, 2 modes)"});
+  double sum_physics = 0;
   double sum_ours = 0, sum_paper = 0;
   for (std::size_t i = 0; i < std::size(kPaperPoints); ++i) {
     const PaperPoint& p = kPaperPoints[i];
     const auto& r = t5runs[i];
     const double zv = 100 * reduction(r[0], r[1]), zvd = 100 * reduction(r[0], r[2]),
                  ei = 100 * reduction(r[0], r[3]);
+    const double zvd2 = 100 * reduction(r[0], r[4]), ei2m = 100 * reduction(r[0], r[5]),
+                 ei22 = 100 * reduction(r[0], r[6]);
     sum_ours += zv + zvd + ei;
+    sum_physics += zvd2 + ei2m + ei22;
     sum_paper += p.zv_pct + p.zvd_pct + p.ei_pct;
     const std::string pose = fmt("%g", p.q_deg[1]) + "/" + fmt("%g", p.q_deg[2]) + "/" +
                              fmt("%g", p.q_deg[3]) + "/" + fmt("%g", p.q_deg[4]);
     std::snprintf(line, sizeof line,
-                  "          %-14s %3.0f  %6.1f  %6.1f  %6.1f |    %6.2f  %6.2f  %6.2f\n",
-                  pose.c_str(), p.payload_kg, zv, zvd, ei, p.zv_pct, p.zvd_pct, p.ei_pct);
+                  "          %-14s %3.0f  %6.1f  %6.1f  %6.1f |    %6.2f  %6.2f  %6.2f  |  "
+                  "%21.1f  %5.1f  %5.1f\n",
+                  pose.c_str(), p.payload_kg, zv, zvd, ei, p.zv_pct, p.zvd_pct, p.ei_pct, zvd2,
+                  ei2m, ei22);
     say(line);
     t5.push_back({{"pose_deg", p.q_deg},
                   {"payload_kg", p.payload_kg},
@@ -397,13 +512,19 @@ void run_demo(const DemoArgs& args) {
                   {"ei", ei / 100},
                   {"paper_zv", p.zv_pct / 100},
                   {"paper_zvd", p.zvd_pct / 100},
-                  {"paper_ei", p.ei_pct / 100}});
+                  {"paper_ei", p.ei_pct / 100},
+                  {"physics_zvd", zvd2 / 100},
+                  {"physics_ei", ei2m / 100},
+                  {"physics_ei2", ei22 / 100}});
     t5h += table_row({pose, fmt("%g", p.payload_kg), fmt("%.1f %%", zv), fmt("%.1f %%", zvd),
                       fmt("%.1f %%", ei), fmt("%.2f %%", p.zv_pct), fmt("%.2f %%", p.zvd_pct),
-                      fmt("%.2f %%", p.ei_pct)});
+                      fmt("%.2f %%", p.ei_pct), fmt("%.1f %%", zvd2), fmt("%.1f %%", ei2m),
+                      fmt("%.1f %%", ei22)});
   }
-  std::snprintf(line, sizeof line, "          mean over the table: ours %.1f %%, paper %.1f %%\n",
-                sum_ours / 30, sum_paper / 30);
+  std::snprintf(line, sizeof line,
+                "          mean over the table: paper's method on the twin %.1f %%, paper %.1f %%, "
+                "physics two-mode %.1f %%\n",
+                sum_ours / 30, sum_paper / 30, sum_physics / 30);
   say(line);
   results["table5"] = t5;
 
@@ -417,17 +538,26 @@ void run_demo(const DemoArgs& args) {
       "CV frequency error median " +
       fmt("%.2f %%", 100 * cv.summary.errors.frequency.median) + ", P95 " +
       fmt("%.2f %%", 100 * cv.summary.errors.frequency.p95) +
-      "). Predictions at the paper's points against the twin's modal truth.</p>\n<table>" +
+      "). The physics model: the robot's modal analysis with its joint stiffnesses, mass scale "
+      "and damping fitted by nonlinear least squares, started from a description whose values "
+      "are off on purpose (" +
+      nominal_path.filename().string() + "):</p>\n<table>" + params_h +
+      "</table>\n<p>Predictions at the paper's points against the twin's modal truth.</p>\n"
+      "<table>" +
       t3h + "</table>\n<h2>CR16 — one pose (Table 4)</h2>\n<table>" + t4h + "</table>\n" +
       render_svg(traces_plot("CR16 at 0/30/0/0/0/0°, 8 kg: residual acceleration", t4)) +
       render_svg(sensitivity_plot("CR16 shapers (Table 4 pose): sensitivity", t5shapers[t4i],
                                   preds[t4i].mode())) +
       "<h2>CR16 — the paper's ten poses (Table 5)</h2>\n<table>" + t5h + "</table>\n" + "<p>" +
-      html_escape(fmt("Mean reduction: ours %.1f %%", sum_ours / 30)) +
-      html_escape(fmt(", paper %.1f %%.", sum_paper / 30)) + "</p>\n";
+      html_escape(fmt("Mean reduction: the paper's method on the twin %.1f %%", sum_ours / 30)) +
+      html_escape(fmt(", the paper %.1f %%", sum_paper / 30)) +
+      html_escape(fmt(", physics model with two-mode shapers %.1f %%.", sum_physics / 30)) +
+      "</p>\n";
 
   // ---- (c) random poses ------------------------------------------------------------------
-  const std::size_t n = args.quick ? 4 : 24;
+  // The same random moves (same seed) with shapers from each model: the quadratic model's one
+  // mode (the paper's method), the physics model's two lowest modes (ours).
+  const std::size_t n = args.quick ? 4 : 30;
   std::snprintf(line, sizeof line,
                 "\n== (c) random-pose evaluation: %zu moves, payload 0-16 kg ==\n", n);
   say(line);
@@ -438,39 +568,60 @@ void run_demo(const DemoArgs& args) {
   eo.move.record_s = args.quick ? 1.5 : 4.0;
   eo.move.keep_trace = false;
   eo.progress = terminal_progress("evaluate");
+  eo.modes = 1;
+  say("-- quadratic model, shapers for its one mode --\n");
   const EvaluationResult ev = evaluate("cr16", model, eo);
   say(evaluation_text(ev));
+  eo.modes = 2;
+  say("\n-- physics model, shapers for its two lowest modes --\n");
+  const EvaluationResult evp = evaluate("cr16", physics, eo);
+  say(evaluation_text(evp));
   results["evaluation"] = evaluation_json(ev);
+  results["evaluation_physics"] = evaluation_json(evp);
 
   Plot scatter;
   scatter.title = "Predicted vs twin modal truth: first-mode frequency";
   scatter.x_label = "twin modal truth [Hz]";
   scatter.y_label = "pose model prediction [Hz]";
   scatter.diagonal = true;
-  PlotSeries sp{"paper's points (Table 3)", {}, {}, "", true, 1.5};
+  PlotSeries sp{"quadratic, paper's points", {}, {}, "", true, 1.5};
+  PlotSeries spp{"physics, paper's points", {}, {}, "", true, 1.5};
   for (std::size_t i = 0; i < preds.size(); ++i) {
     sp.x.push_back(truths[i].frequency_hz);
     sp.y.push_back(preds[i].frequency_hz);
+    spp.x.push_back(truths[i].frequency_hz);
+    spp.y.push_back(ppreds[i].frequency_hz);
   }
-  PlotSeries se{"random evaluation targets", {}, {}, "", true, 1.5};
+  PlotSeries se{"quadratic, random targets", {}, {}, "", true, 1.5};
   for (const EvaluationCase& c : ev.cases) {
     se.x.push_back(c.truth.frequency_hz);
     se.y.push_back(c.prediction.frequency_hz);
   }
-  scatter.series = {sp, se};
+  PlotSeries sep{"physics, random targets", {}, {}, "", true, 1.5};
+  for (const EvaluationCase& c : evp.cases) {
+    sep.x.push_back(c.truth.frequency_hz);
+    sep.y.push_back(c.prediction.frequency_hz);
+  }
+  scatter.series = {sp, se, spp, sep};
   scatter.width_px = 520;
   scatter.height_px = 420;
-  std::string summary = table_head({"shaper", "median reduction", "P10 reduction",
-                                    "median delay [s]", "median settle [s]", "unsettled"});
-  for (const ShaperSummary& s : ev.summary)
-    summary += table_row({s.shaper, fmt("%.1f %%", 100 * s.median_reduction),
-                          fmt("%.1f %%", 100 * s.p10_reduction), fmt("%.3f", s.median_delay_s),
-                          fmt("%.3f", s.median_settle_s), std::to_string(s.unsettled)});
+  auto summary_table = [&](const EvaluationResult& r) {
+    std::string t = table_head({"shaper", "median reduction", "P10 reduction", "median delay [s]",
+                                "median settle [s]", "unsettled"});
+    for (const ShaperSummary& s : r.summary)
+      t += table_row({s.shaper, fmt("%.1f %%", 100 * s.median_reduction),
+                      fmt("%.1f %%", 100 * s.p10_reduction), fmt("%.3f", s.median_delay_s),
+                      fmt("%.3f", s.median_settle_s), std::to_string(s.unsettled)});
+    return t;
+  };
   html += "<h2>(c) Random poses and payloads</h2>\n<p>" + std::to_string(n) +
-          " random moves to held-out poses (payload 0–16 kg); median frequency error of the "
-          "model " +
-          fmt("%.2f %%", 100 * ev.median_frequency_error) + ".</p>\n<table>" + summary +
-          "</table>\n" + render_svg(scatter);
+          " random moves to held-out poses (payload 0–16 kg, the same moves for both models). "
+          "Quadratic model, shapers for its one mode (median frequency error at the targets " +
+          fmt("%.2f %%", 100 * ev.median_frequency_error) + "):</p>\n<table>" +
+          summary_table(ev) +
+          "</table>\n<p>Physics model, shapers for its two lowest modes (median frequency error " +
+          fmt("%.2f %%", 100 * evp.median_frequency_error) + "):</p>\n<table>" +
+          summary_table(evp) + "</table>\n" + render_svg(scatter);
 
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   results["wall_time_s"] = wall;

@@ -54,6 +54,10 @@ std::string format_csv(const std::vector<std::string>& columns,
 /// Throws IoError on failure, leaving no partial file behind.
 void write_file_atomic(const std::filesystem::path& path, std::string_view content);
 
+/// The whole content of a file; throws IoError naming the path when it cannot be opened or
+/// read. Every reader of settle::io reads through it.
+std::string read_text_file(const std::filesystem::path& path);
+
 /// The JSON form of a shaper, DESIGN.md's contract: {"shaper", "modes": [{"frequency_hz",
 /// "damping_ratio"}], "impulses": [{"time_s", "amplitude"}], "duration_s"} plus
 /// "sample_rate_hz" (0 for continuous). Indented by `indent` spaces (−1: compact).
