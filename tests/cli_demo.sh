@@ -18,9 +18,20 @@ r = json.load(open(sys.argv[1]))
 assert len(r["rig"]["table1"]) == 4
 assert len(r["table5"]) == 10
 assert set(r["evaluation"]["shapers"]) == {"none", "zv", "zvd", "ei", "ei2", "si"}
+assert set(r["evaluation_physics"]["shapers"]) == set(r["evaluation"]["shapers"])
+# The physics model designs for two modes, the quadratic one for one.
+assert all(len(c["shaped_modes"]) == 2 for c in r["evaluation_physics"]["cases"])
+assert all(len(c["shaped_modes"]) == 1 for c in r["evaluation"]["cases"])
+assert len(r["physics"]["parameters"]) == 8
+assert r["calibration"]["identified"] > 0.9 * r["calibration"]["stops"]
 PY
+[ -s "$tmp/demo/physics.json" ] || fail "no physics.json"
+[ -s "$tmp/demo/calibration.csv" ] || fail "no calibration.csv"
+# The demo's files reproduce its fit from the command line.
+"$settle" fit "$tmp/demo/calibration.csv" --model physics --robot "$tmp/demo/cr16-nominal.json" \
+  --folds 0 -o "$tmp/refit.json" > /dev/null || fail "refit of the demo's physics model exited $?"
 
-"$settle" evaluate --robot cr16 --model "$tmp/demo/model.json" --poses 2 --seed 3 \
+"$settle" evaluate --robot cr16 --model "$tmp/demo/physics.json" --poses 2 --seed 3 \
   --record-s 1 --format json > "$tmp/eval.json" || fail "evaluate exited $?"
 /usr/bin/python3 - "$tmp/eval.json" <<'PY' || fail "evaluate JSON malformed"
 import json, sys
@@ -30,6 +41,7 @@ for k in ("none", "zv", "zvd", "ei", "ei2", "si"):
     for f in ("median_reduction", "p10_reduction", "median_delay_s", "median_settle_s"):
         assert f in s, (k, f)
 assert len(r["cases"]) == 2
+assert all(len(c["shaped_modes"]) == 2 for c in r["cases"])  # --modes 2 by default
 assert r["shapers"]["zvd"]["median_delay_s"] > r["shapers"]["zv"]["median_delay_s"] > 0
 PY
 

@@ -216,6 +216,16 @@ TEST(RobotDescription, ShippedRobotsLoad) {
   EXPECT_EQ(cr16.dof(), 6u);
   EXPECT_NEAR(cr16.limits()[2].upper_rad, 160 * kDeg, 1e-12);
   EXPECT_NEAR(cr16.limits()[0].max_speed_rad_s, 120 * kDeg, 1e-12);
+  // The control case: cr16 with every joint linear at its catalog K₃.
+  const RobotDescription linear = read_robot_description("cr16-linear");
+  const RobotDescription nominal = read_robot_description("cr16");
+  ASSERT_EQ(linear.joints.size(), nominal.joints.size());
+  for (std::size_t j = 0; j < linear.joints.size(); ++j) {
+    EXPECT_EQ(linear.joints[j].stiffness.law, StiffnessLaw::linear);
+    EXPECT_EQ(linear.joints[j].stiffness.stiffness_nm_per_rad[0],
+              nominal.joints[j].stiffness.stiffness_nm_per_rad[2]);
+  }
+  EXPECT_EQ(linear.mass_scale, nominal.mass_scale);
   const Robot rig = load_robot("rig", 0);
   EXPECT_EQ(rig.motor_count(), 1u);
   EXPECT_GE(rig.dof(), 6u);  // a lumped ruler with higher bending modes
@@ -227,7 +237,7 @@ TEST(RobotDescription, BadInputIsRejectedWithClearMessages) {
     FAIL() << "no error";
   } catch (const InvalidArgument& e) {
     EXPECT_NE(std::string(e.what()).find("unknown robot 'cr17'"), std::string::npos);
-    EXPECT_NE(std::string(e.what()).find("cr16, rig"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("cr16, cr16-linear, rig"), std::string::npos);
   }
   EXPECT_THROW((void)read_robot_description("/nonexistent/robot.json"), IoError);
   try {

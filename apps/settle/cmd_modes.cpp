@@ -70,7 +70,7 @@ void register_modes(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "modes", "Vibration modes of a robot's elastic model at a rest pose (the twin's truth)");
   cmd->add_option("--robot", args->robot,
-                  "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, rig) or a "
+                  "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, cr16-linear, rig) or a "
                   "path to its JSON file")
       ->required();
   cmd->add_option("--payload-kg", args->payload_kg,

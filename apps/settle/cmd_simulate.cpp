@@ -30,7 +30,7 @@ void register_simulate(CLI::App& app) {
       "Run a joint trajectory through the digital twin; log commands, encoders and the TCP "
       "accelerometer as CSV");
   cmd->add_option("--robot", args->robot,
-                  "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, rig) or a "
+                  "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, cr16-linear, rig) or a "
                   "path to its JSON file")
       ->required();
   cmd->add_option("--payload-kg", args->payload_kg, "Payload on the flange [kg]")
