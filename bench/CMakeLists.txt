@@ -25,3 +25,7 @@ settle_warnings(study_identification)
 add_executable(physics_model_study physics_model_study.cpp)
 target_link_libraries(physics_model_study PRIVATE settle::twin)
 settle_warnings(physics_model_study)
+# The oracle study of docs/results.md (shapers from the twin's own modes): built, not run by ctest.
+add_executable(oracle_study oracle_study.cpp)
+target_link_libraries(oracle_study PRIVATE settle::twin)
+settle_warnings(oracle_study)

@@ -603,7 +603,7 @@ void run_demo(const DemoArgs& args) {
     sep.y.push_back(c.prediction.frequency_hz);
   }
   scatter.series = {sp, se, spp, sep};
-  scatter.width_px = 520;
+  scatter.width_px = 680;
   scatter.height_px = 420;
   auto summary_table = [&](const EvaluationResult& r) {
     std::string t = table_head({"shaper", "median reduction", "P10 reduction", "median delay [s]",

@@ -156,8 +156,11 @@ struct PhysicsFitOptions {
   /// not see finite and near the nominal.
   double prior_log_std = 1.0;
   /// A measured frequency is matched to the nearest (in ln f) of this many lowest predicted
-  /// modes, in [1, 6]; 1 always fits the first mode.
-  std::size_t associated_modes = 3;
+  /// modes, in [1, 6]; 1 always fits the first mode. 2 by default: with 3, on the paper grid's
+  /// calibration (7632 stops, 10 % of them on a higher mode) the fit explained the outliers by
+  /// a joint-6 stiffness of 0.04× with a 28 Hz third mode (the twin's: 39–47 Hz); with 2 the
+  /// same residual spread (2.2 %), joint 6 stays unidentifiable at its nominal value.
+  std::size_t associated_modes = 2;
   /// Bound on the Levenberg–Marquardt iterations over all rounds and segment passes (the mass
   /// search's steps are bounded by its grid and not counted), ≥ 1; the fit
   /// throws NoResult when it has not converged by then. 200: on the coarse grid from a wrong
