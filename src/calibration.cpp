@@ -179,7 +179,8 @@ std::vector<double> excitation_pose(const Robot& robot, std::span<const double> 
     const Eigen::MatrixXd m = robot.mass_matrix(modal.rest.link_rad);
     const std::vector<double>& shape = modal.modes.front().joint_shape;
     const Eigen::VectorXd participation =
-        m * Eigen::Map<const Eigen::VectorXd>(shape.data(), static_cast<Eigen::Index>(shape.size()));
+        m *
+        Eigen::Map<const Eigen::VectorXd>(shape.data(), static_cast<Eigen::Index>(shape.size()));
     double largest = 0.0;
     for (std::size_t j = 0; j < 3; ++j) {
       direction[j] = participation(robot.motor_dofs()[j]);

@@ -81,7 +81,6 @@ std::array<double, 3> rest_reading(const Robot& robot, const MoveOptions& option
 
 }  // namespace
 
-
 namespace {
 
 std::string vec(const std::vector<double>& v) {
@@ -97,7 +96,9 @@ std::string list_of(const std::vector<T>& items) {
   return s + "}";
 }
 
-const char* boolean(bool b) { return b ? "true" : "false"; }
+const char* boolean(bool b) {
+  return b ? "true" : "false";
+}
 
 }  // namespace
 
@@ -107,9 +108,9 @@ std::string MoveSpec::to_string() const {
 
 std::string MoveOptions::to_string() const {
   return "settle::MoveOptions{" + num(command_rate_hz) + ", " + num(accel_rate_hz) + ", " +
-         num(block_s) + ", " + num(record_s) + ", " + num(settle_fraction) + ", settle::Profile::" +
-         std::string(settle::to_string(profile)) + ", " + limits.to_string() + ", " +
-         std::to_string(seed) + "u, " + boolean(keep_trace) + "}";
+         num(block_s) + ", " + num(record_s) + ", " + num(settle_fraction) +
+         ", settle::Profile::" + std::string(settle::to_string(profile)) + ", " +
+         limits.to_string() + ", " + std::to_string(seed) + "u, " + boolean(keep_trace) + "}";
 }
 
 std::string MoveMetrics::to_string() const {

@@ -909,7 +909,9 @@ PlannedPath plan_path(const PathRequest& r) {
     }
   }
   // Rest at the waypoint a move starts from (move mv > 0 starts at intermediate waypoint mv).
-  auto dwell_before = [&](std::size_t mv) { return r.dwells_s.empty() ? r.dwell_s : r.dwells_s[mv - 1]; };
+  auto dwell_before = [&](std::size_t mv) {
+    return r.dwells_s.empty() ? r.dwell_s : r.dwells_s[mv - 1];
+  };
   if (!std::isfinite(r.start_time_s)) {
     throw InvalidArgument("start time " + format_number(r.start_time_s) + " s must be finite");
   }

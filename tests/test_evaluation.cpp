@@ -137,8 +137,7 @@ TEST(Evaluation, ShapersCancelEveryPredictedMode) {
   }
   // SI holds 5 % over ±2σ of both modes, damping over both ranges.
   for (double f : {9.6, 10.4}) EXPECT_LE(residual_vibration(s[4], Mode{f, 0.008}), 0.05 + 1e-6);
-  for (double f : {18.62, 19.38})
-    EXPECT_LE(residual_vibration(s[4], Mode{f, 0.021}), 0.05 + 1e-6);
+  for (double f : {18.62, 19.38}) EXPECT_LE(residual_vibration(s[4], Mode{f, 0.021}), 0.05 + 1e-6);
   ModePrediction bad = first;
   bad.frequency_hz = -1;
   EXPECT_THROW(evaluation_shapers(std::vector<ModePrediction>{first, bad}, 1000), InvalidArgument);
@@ -251,7 +250,7 @@ TEST(Evaluation, EvaluateRejectsBadInput) {
   o.move.record_s = 1.0;
   EXPECT_THROW(evaluate("no-such-robot", model, o), InvalidArgument);
   EXPECT_THROW(evaluate("rig", model, o), InvalidArgument);  // one motor, not six
-  o.payload_min_kg = 20;  // above the CR16's 16 kg
+  o.payload_min_kg = 20;                                     // above the CR16's 16 kg
   o.payload_max_kg = 30;
   EXPECT_THROW(evaluate("cr16", model, o), InvalidArgument);
   o = {};
@@ -267,8 +266,9 @@ TEST(Evaluation, ValuesPrintAsCode) {
   s.median_delay_s = 0.1;
   s.median_settle_s = 0.2;
   s.unsettled = 3;
-  EXPECT_EQ(s.to_string(), "settle::ShaperSummary{\"zvd\", 0.5, 0.25, 0.10000000000000001, "
-                           "0.20000000000000001, 3u}");
+  EXPECT_EQ(s.to_string(),
+            "settle::ShaperSummary{\"zvd\", 0.5, 0.25, 0.10000000000000001, "
+            "0.20000000000000001, 3u}");
   MoveMetrics m;
   m.peak_residual_mps2 = 1.5;
   m.trace_time_s = {0, 1};

@@ -156,8 +156,9 @@ std::filesystem::path write_nominal_description(const std::filesystem::path& dir
       k = k.get<double>() * kNominalStiffness[i];
     }
   }
-  j["notes"] = "Written by settle demo: data/robots/cr16.json with every joint's stiffness scaled "
-               "by 0.7, 1.4, 0.6, 1.3, 0.8, 1.5, mass_scale x1.3 and damping_beta_s x0.7.";
+  j["notes"] =
+      "Written by settle demo: data/robots/cr16.json with every joint's stiffness scaled "
+      "by 0.7, 1.4, 0.6, 1.3, 0.8, 1.5, mass_scale x1.3 and damping_beta_s x0.7.";
   const std::filesystem::path path = dir / "cr16-nominal.json";
   write_file_atomic(path, j.dump(2) + "\n");
   return path;
@@ -272,7 +273,8 @@ void run_demo(const DemoArgs& args) {
   const auto tc0 = std::chrono::steady_clock::now();
   const CalibrationReport cal =
       run_calibration_on_twin(cr, plan_calibration_poses(cr, co.grid, co.box), co);
-  const double cal_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count();
+  const double cal_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count();
   const CalibrationDataset& ds = cal.dataset;
   write_file_atomic(std::filesystem::path(args.out) / "calibration.csv",
                     format_calibration_dataset(ds));
@@ -302,26 +304,28 @@ void run_demo(const DemoArgs& args) {
   po.threads = static_cast<unsigned>(threads);
   const auto tp0 = std::chrono::steady_clock::now();
   const PhysicsPoseModel physics = fit_physics(ds, nominal, nominal_path.string(), po);
-  const double fit_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tp0).count();
+  const double fit_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - tp0).count();
   std::optional<CrossValidationSummary> pcv;
   if (!args.quick)
     pcv = cross_validate(ds, physics_fitter(nominal, nominal_path.string(), po)).summary;
   write_pose_model(std::filesystem::path(args.out) / "physics.json", physics, pcv);
-  std::snprintf(line, sizeof line,
-                "physics model from %s (stiffness x0.7..x1.5, mass x1.3, damping x0.7 off the "
-                "twin) fitted in %.1f s; %zu stops matched to a higher mode; residual spread "
-                "%.2f %% in f%s -> %s/physics.json\n",
-                nominal_path.filename().c_str(), fit_s, physics.higher_mode_samples,
-                100 * physics.frequency_log_std,
-                pcv ? fmt("; 5-fold CV frequency error median %.2f %%", 100 * pcv->errors.frequency.median)
-                              .c_str()
-                    : "",
-                args.out.c_str());
+  std::snprintf(
+      line, sizeof line,
+      "physics model from %s (stiffness x0.7..x1.5, mass x1.3, damping x0.7 off the "
+      "twin) fitted in %.1f s; %zu stops matched to a higher mode; residual spread "
+      "%.2f %% in f%s -> %s/physics.json\n",
+      nominal_path.filename().c_str(), fit_s, physics.higher_mode_samples,
+      100 * physics.frequency_log_std,
+      pcv ? fmt("; 5-fold CV frequency error median %.2f %%", 100 * pcv->errors.frequency.median)
+                .c_str()
+          : "",
+      args.out.c_str());
   say(line);
   say("  parameter                 nominal    fitted   twin's value\n");
   nlohmann::ordered_json params = nlohmann::ordered_json::array();
-  std::string params_h = table_head({"parameter", "nominal (start)", "fitted", "± (relative)",
-                                     "twin's value", "identifiable"});
+  std::string params_h = table_head(
+      {"parameter", "nominal (start)", "fitted", "± (relative)", "twin's value", "identifiable"});
   for (const PhysicsParameter& pp : physics.parameters) {
     // The twin's value of the same parameter, relative to the nominal description.
     double truth = 1.0;
@@ -329,7 +333,8 @@ void run_demo(const DemoArgs& args) {
     if (pp.kind == PhysicsParameterKind::mass_scale) truth = cr.mass_scale;
     if (pp.kind == PhysicsParameterKind::damping_beta) truth = cr.damping_beta_s;
     std::snprintf(line, sizeof line, "  %-24s %9.4g %9.4g  %9.4g%s\n", pp.name.c_str(), pp.nominal,
-                  pp.value, truth, pp.identifiable ? "" : "   (not identifiable: held by the prior)");
+                  pp.value, truth,
+                  pp.identifiable ? "" : "   (not identifiable: held by the prior)");
     say(line);
     params.push_back({{"name", pp.name},
                       {"nominal", pp.nominal},
@@ -353,9 +358,9 @@ void run_demo(const DemoArgs& args) {
   say("Table 3   pose q2..q5 [deg]  m   w_pred  w_true  err%  | paper err%   z_pred   z_true   "
       "err%  | paper err%  | physics w  err%\n");
   nlohmann::ordered_json t3 = nlohmann::ordered_json::array();
-  std::string t3h = table_head({"θ2..θ5 [°]", "m [kg]", "ω̂ quadratic [rad/s]", "ω twin [rad/s]",
-                                "Δω", "paper Δω", "ζ̂", "ζ twin", "Δζ", "paper Δζ",
-                                "ω̂ physics [rad/s]", "Δω physics"});
+  std::string t3h =
+      table_head({"θ2..θ5 [°]", "m [kg]", "ω̂ quadratic [rad/s]", "ω twin [rad/s]", "Δω", "paper Δω",
+                  "ζ̂", "ζ twin", "Δζ", "paper Δζ", "ω̂ physics [rad/s]", "Δω physics"});
   std::vector<ModePrediction> preds, ppreds;
   std::vector<Mode> truths;
   for (const PaperPoint& p : kPaperPoints) {
@@ -429,8 +434,8 @@ void run_demo(const DemoArgs& args) {
           JointPose jp{};
           const std::vector<double> q = pose_of(p);
           std::copy(q.begin(), q.end(), jp.begin());
-          const std::vector<Shaper> two = evaluation_shapers(
-              physics.predict_modes(jp, p.payload_kg, 2), cr_o.command_rate_hz);
+          const std::vector<Shaper> two =
+              evaluation_shapers(physics.predict_modes(jp, p.payload_kg, 2), cr_o.command_rate_hz);
           s.insert(s.end(), two.begin() + 1, two.begin() + 4);
           MoveOptions o = cr_o;
           o.seed += i;
@@ -482,9 +487,9 @@ void run_demo(const DemoArgs& args) {
   say("\nTable 5   q2..q5 [deg]   m    ZV %   ZVD %   EI %  | paper ZV %  ZVD %   EI %  | "
       "physics, 2 modes: ZVD %  EI %  EI2 %\n");
   nlohmann::ordered_json t5 = nlohmann::ordered_json::array();
-  std::string t5h = table_head({"θ2..θ5 [°]", "m [kg]", "ZV", "ZVD", "EI", "paper ZV",
-                                "paper ZVD", "paper EI", "ZVD (physics, 2 modes)",
-                                "EI (physics, 2 modes)", "EI2 (physics, 2 modes)"});
+  std::string t5h =
+      table_head({"θ2..θ5 [°]", "m [kg]", "ZV", "ZVD", "EI", "paper ZV", "paper ZVD", "paper EI",
+                  "ZVD (physics, 2 modes)", "EI (physics, 2 modes)", "EI2 (physics, 2 modes)"});
   double sum_physics = 0;
   double sum_ours = 0, sum_paper = 0;
   for (std::size_t i = 0; i < std::size(kPaperPoints); ++i) {
@@ -617,8 +622,7 @@ void run_demo(const DemoArgs& args) {
   html += "<h2>(c) Random poses and payloads</h2>\n<p>" + std::to_string(n) +
           " random moves to held-out poses (payload 0–16 kg, the same moves for both models). "
           "Quadratic model, shapers for its one mode (median frequency error at the targets " +
-          fmt("%.2f %%", 100 * ev.median_frequency_error) + "):</p>\n<table>" +
-          summary_table(ev) +
+          fmt("%.2f %%", 100 * ev.median_frequency_error) + "):</p>\n<table>" + summary_table(ev) +
           "</table>\n<p>Physics model, shapers for its two lowest modes (median frequency error " +
           fmt("%.2f %%", 100 * evp.median_frequency_error) + "):</p>\n<table>" +
           summary_table(evp) + "</table>\n" + render_svg(scatter);

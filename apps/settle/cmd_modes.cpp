@@ -69,9 +69,10 @@ void register_modes(CLI::App& app) {
   auto args = std::make_shared<ModesArgs>();
   auto* cmd = app.add_subcommand(
       "modes", "Vibration modes of a robot's elastic model at a rest pose (the twin's truth)");
-  cmd->add_option("--robot", args->robot,
-                  "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, cr16-linear, rig) or a "
-                  "path to its JSON file")
+  cmd->add_option(
+         "--robot", args->robot,
+         "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, cr16-linear, rig) or a "
+         "path to its JSON file")
       ->required();
   cmd->add_option("--payload-kg", args->payload_kg,
                   "Payload on the flange [kg], within the description's limit (cr16: 16)")

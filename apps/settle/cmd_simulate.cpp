@@ -29,9 +29,10 @@ void register_simulate(CLI::App& app) {
       "simulate",
       "Run a joint trajectory through the digital twin; log commands, encoders and the TCP "
       "accelerometer as CSV");
-  cmd->add_option("--robot", args->robot,
-                  "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, cr16-linear, rig) or a "
-                  "path to its JSON file")
+  cmd->add_option(
+         "--robot", args->robot,
+         "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, cr16-linear, rig) or a "
+         "path to its JSON file")
       ->required();
   cmd->add_option("--payload-kg", args->payload_kg, "Payload on the flange [kg]")
       ->capture_default_str();

@@ -132,8 +132,7 @@ JointCommand calibration_command(const Robot& robot, std::span<const double> sta
 /// excitation_deg): inside the limits and, by the rigid forward kinematics, inside `box`;
 /// `pose_rad` itself when no offset of axes 1–3 down to an eighth of the amplitude fits.
 std::vector<double> excitation_pose(const Robot& robot, std::span<const double> pose_rad,
-                                    std::size_t index, double excitation_deg,
-                                    const SafetyBox& box);
+                                    std::size_t index, double excitation_deg, const SafetyBox& box);
 
 /// The twin settings of a calibration run with the given noise seed.
 TwinConfig calibration_twin_config(const CalibrationOptions& options, std::uint64_t seed);
