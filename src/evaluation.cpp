@@ -254,7 +254,7 @@ double reduction(const MoveMetrics& unshaped, const MoveMetrics& shaped) {
 }
 
 const std::vector<std::string>& evaluation_shaper_names() {
-  static const std::vector<std::string> names{"none", "zv", "zvd", "ei", "ei2", "si"};
+  static const std::vector<std::string> names{"none", "zv", "zvd", "ei", "ei2", "ei3", "si"};
   return names;
 }
 
@@ -275,7 +275,8 @@ std::vector<Shaper> evaluation_shapers(std::span<const ModePrediction> predictio
     zeta_hi = std::max(zeta_hi, std::min(0.5, mode.damping_ratio + hz));
   }
   std::vector<Shaper> out;
-  for (ShaperKind kind : {ShaperKind::zv, ShaperKind::zvd, ShaperKind::ei, ShaperKind::ei2}) {
+  for (ShaperKind kind :
+       {ShaperKind::zv, ShaperKind::zvd, ShaperKind::ei, ShaperKind::ei2, ShaperKind::ei3}) {
     DesignRequest r;
     r.kind = kind;
     r.modes = modes;

@@ -17,7 +17,7 @@ import json, sys
 r = json.load(open(sys.argv[1]))
 assert len(r["rig"]["table1"]) == 4
 assert len(r["table5"]) == 10
-assert set(r["evaluation"]["shapers"]) == {"none", "zv", "zvd", "ei", "ei2", "si"}
+assert set(r["evaluation"]["shapers"]) == {"none", "zv", "zvd", "ei", "ei2", "ei3", "si"}
 assert set(r["evaluation_physics"]["shapers"]) == set(r["evaluation"]["shapers"])
 # The physics model designs for two modes, the quadratic one for one.
 assert all(len(c["shaped_modes"]) == 2 for c in r["evaluation_physics"]["cases"])
@@ -36,7 +36,7 @@ PY
 /usr/bin/python3 - "$tmp/eval.json" <<'PY' || fail "evaluate JSON malformed"
 import json, sys
 r = json.load(open(sys.argv[1]))
-for k in ("none", "zv", "zvd", "ei", "ei2", "si"):
+for k in ("none", "zv", "zvd", "ei", "ei2", "ei3", "si"):
     s = r["shapers"][k]
     for f in ("median_reduction", "p10_reduction", "median_delay_s", "median_settle_s"):
         assert f in s, (k, f)

@@ -103,14 +103,15 @@ TEST(Evaluation, ShapersFollowThePrediction) {
   p.frequency_std_hz = 0.2;
   p.damping_std = 0.002;
   const std::vector<Shaper> s = evaluation_shapers({&p, 1}, 500);
-  ASSERT_EQ(s.size(), 5u);
+  ASSERT_EQ(s.size(), 6u);
   EXPECT_EQ(s[0].name, "zv");
   EXPECT_EQ(s[3].name, "ei2");
-  EXPECT_EQ(s[4].name, "si");
+  EXPECT_EQ(s[4].name, "ei3");
+  EXPECT_EQ(s[5].name, "si");
   // Every shaper lies on the command grid; SI holds V ≤ 5 % at the band edges f ± 2σ.
   for (const Shaper& x : s) EXPECT_DOUBLE_EQ(x.sample_rate_hz, 500);
-  EXPECT_LE(residual_vibration(s[4], Mode{9.6, 0.006}), 0.05 + 1e-6);
-  EXPECT_LE(residual_vibration(s[4], Mode{10.4, 0.014}), 0.05 + 1e-6);
+  EXPECT_LE(residual_vibration(s[5], Mode{9.6, 0.006}), 0.05 + 1e-6);
+  EXPECT_LE(residual_vibration(s[5], Mode{10.4, 0.014}), 0.05 + 1e-6);
   EXPECT_LT(residual_vibration(s[0], p.mode()), 1e-9);
   EXPECT_THROW(evaluation_shapers({}, 500), InvalidArgument);
 }
@@ -127,17 +128,17 @@ TEST(Evaluation, ShapersCancelEveryPredictedMode) {
   second.frequency_std_hz = 0.19;
   const std::vector<ModePrediction> both{first, second};
   const std::vector<Shaper> s = evaluation_shapers(both, 1000);
-  ASSERT_EQ(s.size(), 5u);
+  ASSERT_EQ(s.size(), 6u);
   // A single-mode ZV at 10 Hz leaves a 19 Hz mode almost untouched; the two-mode ZV does not.
   const std::vector<Shaper> one = evaluation_shapers({&first, 1}, 1000);
   EXPECT_GT(residual_vibration(one[0], second.mode()), 0.9);
-  for (std::size_t k = 0; k < 4; ++k) {
+  for (std::size_t k = 0; k < 5; ++k) {
     EXPECT_LT(residual_vibration(s[k], first.mode()), 0.051) << s[k].name;
     EXPECT_LT(residual_vibration(s[k], second.mode()), 0.051) << s[k].name;
   }
   // SI holds 5 % over ±2σ of both modes, damping over both ranges.
-  for (double f : {9.6, 10.4}) EXPECT_LE(residual_vibration(s[4], Mode{f, 0.008}), 0.05 + 1e-6);
-  for (double f : {18.62, 19.38}) EXPECT_LE(residual_vibration(s[4], Mode{f, 0.021}), 0.05 + 1e-6);
+  for (double f : {9.6, 10.4}) EXPECT_LE(residual_vibration(s[5], Mode{f, 0.008}), 0.05 + 1e-6);
+  for (double f : {18.62, 19.38}) EXPECT_LE(residual_vibration(s[5], Mode{f, 0.021}), 0.05 + 1e-6);
   ModePrediction bad = first;
   bad.frequency_hz = -1;
   EXPECT_THROW(evaluation_shapers(std::vector<ModePrediction>{first, bad}, 1000), InvalidArgument);

@@ -1,5 +1,5 @@
-// settle evaluate: random rest-to-rest moves on the twin, unshaped and with ZV, ZVD, EI, EI2 and
-// a robust SI designed from a pose model, measured from the TCP accelerometer.
+// settle evaluate: random rest-to-rest moves on the twin, unshaped and with ZV, ZVD, EI, EI2, EI3
+// and a robust SI designed from a pose model, measured from the TCP accelerometer.
 
 #include <unistd.h>
 
@@ -60,7 +60,7 @@ std::string evaluation_text(const EvaluationResult& r) {
   const auto& names = evaluation_shaper_names();
   std::string out =
       "  #   q1     q2     q3     q4     q5     q6  [deg]   m[kg]  f_pred  f_true [Hz]  "
-      "peak0[m/s2]   ZV%    ZVD%    EI%   EI2%    SI%\n";
+      "peak0[m/s2]   ZV%    ZVD%    EI%   EI2%   EI3%    SI%\n";
   char line[256];
   for (std::size_t i = 0; i < r.cases.size(); ++i) {
     const EvaluationCase& c = r.cases[i];
@@ -134,7 +134,8 @@ void register_evaluate(CLI::App& app) {
   auto args = std::make_shared<EvaluateArgs>();
   auto* cmd = app.add_subcommand(
       "evaluate",
-      "Random moves on the twin, unshaped and with ZV, ZVD, EI, EI2 and robust SI designed from "
+      "Random moves on the twin, unshaped and with ZV, ZVD, EI, EI2, EI3 and robust SI designed "
+      "from "
       "a pose model: reduction of the peak residual acceleration, delay, settle time");
   cmd->add_option("--robot", args->robot, "Robot description (six-axis): name or JSON path")
       ->capture_default_str();

@@ -128,11 +128,13 @@ std::vector<MoveMetrics> compare_shapers(const Robot& robot, const MoveSpec& mov
 /// Reduction of the peak residual of `shaped` relative to `unshaped`: 1 − peak/peak₀.
 double reduction(const MoveMetrics& unshaped, const MoveMetrics& shaped);
 
-/// Shaper names evaluate() runs, in order: "none", "zv", "zvd", "ei", "ei2", "si".
+/// Shaper names evaluate() runs, in order: "none", "zv", "zvd", "ei", "ei2", "ei3", "si".
 const std::vector<std::string>& evaluation_shaper_names();
 
 /// The shapers evaluate() designs for predicted modes (one or more, e.g. predict_modes()):
-/// ZV, ZVD, EI and EI2 (vtol 5 %) at the predicted modes (the convolution of one per mode),
+/// ZV, ZVD, EI, EI2 and EI3 (vtol 5 %) at the predicted modes (the convolution of one per mode;
+/// the two- and three-hump EI for the harmonic drives' amplitude-dependent frequency,
+/// docs/results.md),
 /// and one SI
 /// (vtol 5 %) covering f ± 2σ_f around every mode and ζ ± 2σ_ζ over all of them (half-widths
 /// at least 0.5 % of f and 0.001 of ζ, so the band is never empty; at most 50 % of f), all on
