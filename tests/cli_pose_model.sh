@@ -83,7 +83,9 @@ expect_code 3 "not a model" -- predict --model "$tmp/data.csv" --pose-deg 0,45,6
 expect_code 2 "five joints" -- predict --model "$tmp/m.json" --pose-deg 0,45,60,-60,0 --payload-kg 8
 expect_in "$tmp/err" "5 angles given, a pose has 6" "joint count message"
 expect_code 2 "joint 3 beyond 160 deg" -- predict --model "$tmp/m.json" --pose-deg 0,45,170,-60,0,0 --payload-kg 8
-expect_in "$tmp/err" "joint 3 angle 170 deg is outside its limits [-160, 160] deg" "limit message"
+expect_in "$tmp/err" "J3 = 170 deg is outside its limits [-160, 160] deg" "limit message"
+expect_code 2 "unknown robot for the limits" -- predict --model "$tmp/m.json" --pose-deg 0,45,60,-60,0,0 --payload-kg 8 --robot cr17
+expect_in "$tmp/err" "cr17" "unknown robot named"
 expect_code 2 "joint 1 beyond 360 deg" -- predict --model "$tmp/m.json" --pose-deg 361,45,60,-60,0,0 --payload-kg 8
 expect_code 2 "angle not a number" -- predict --model "$tmp/m.json" --pose-deg 0,x,60,-60,0,0 --payload-kg 8
 expect_code 2 "negative payload" -- predict --model "$tmp/m.json" --pose-deg 0,45,60,-60,0,0 --payload-kg -1

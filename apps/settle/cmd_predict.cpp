@@ -12,24 +12,23 @@
 #include "settle/error.hpp"
 #include "settle/io.hpp"
 #include "settle/pose_model.hpp"
+#include "settle/robot.hpp"
 
 namespace settle::cli {
 namespace {
 
-// CR16 joint limits [deg] (NOTES §5): ±360° except joint 3, ±160°; rated payload 16 kg.
-// To be taken from settle::robot's description once it lands.
-constexpr std::array<double, kPoseJointCount> kCr16JointLimitDeg{360, 360, 160, 360, 360, 360};
-constexpr double kCr16MaxPayloadKg = 16.0;
-
 struct PredictArgs {
   std::string model;
+  std::string robot = "cr16";
   std::string pose_deg;
   double payload_kg = 0.0;
   std::size_t modes = 0;
   Format format = Format::text;
 };
 
-JointPose parse_pose_deg(const std::string& text, bool check_limits) {
+// Six comma-separated finite angles [deg] → radians; the limits are the robot's (checked by
+// the caller).
+JointPose parse_pose_deg(const std::string& text) {
   std::vector<double> angles;
   std::size_t start = 0;
   while (true) {
@@ -51,15 +50,7 @@ JointPose parse_pose_deg(const std::string& text, bool check_limits) {
                           " angles given, a pose has 6 (joint 1 to joint 6, degrees)");
   }
   JointPose pose{};
-  for (std::size_t j = 0; j < kPoseJointCount; ++j) {
-    const double limit = kCr16JointLimitDeg[j];
-    if (check_limits && (angles[j] < -limit || angles[j] > limit)) {
-      throw InvalidArgument("--pose-deg: joint " + std::to_string(j + 1) + " angle " +
-                            format_number(angles[j]) + " deg is outside its limits [" +
-                            format_number(-limit) + ", " + format_number(limit) + "] deg (CR16)");
-    }
-    pose[j] = angles[j] * std::numbers::pi / 180.0;
-  }
+  for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = angles[j] * std::numbers::pi / 180.0;
   return pose;
 }
 
@@ -113,8 +104,13 @@ void register_predict(CLI::App& app) {
       "predict", "Predict the first mode (frequency, damping, uncertainty) at a pose and payload");
   cmd->add_option("--model", args->model, "Model file (settle fit's output)")->required();
   cmd->add_option("--pose-deg", args->pose_deg, "Joint angles a,b,c,d,e,f [deg]")->required();
-  cmd->add_option("--payload-kg", args->payload_kg, "Payload on the flange [kg], 0 to 16")
+  cmd->add_option("--payload-kg", args->payload_kg,
+                  "Payload on the flange [kg], 0 to the robot's limit (16 for cr16)")
       ->required();
+  cmd->add_option("--robot", args->robot,
+                  "Robot whose joint and payload limits a quadratic model's query is checked "
+                  "against: a name or a JSON path (a physics model checks its own robot's)")
+      ->capture_default_str();
   cmd->add_option("--modes", args->modes,
                   "Also predict the lowest N modes (JSON: a \"modes\" array); a model that "
                   "describes one mode (quadratic) gives that one")
@@ -131,11 +127,20 @@ void register_predict(CLI::App& app) {
       file_error = std::current_exception();
     }
     const bool physics = file.model && file.model->kind() == "physics";
-    const JointPose pose = parse_pose_deg(args->pose_deg, !physics);
-    if (!std::isfinite(args->payload_kg) || args->payload_kg < 0.0 ||
-        (!physics && args->payload_kg > kCr16MaxPayloadKg)) {
-      throw InvalidArgument("--payload-kg " + format_number(args->payload_kg) + " must be in [0, " +
-                            format_number(kCr16MaxPayloadKg) + "] kg (CR16)");
+    const JointPose pose = parse_pose_deg(args->pose_deg);
+    if (!std::isfinite(args->payload_kg) || args->payload_kg < 0.0) {
+      throw InvalidArgument("--payload-kg " + format_number(args->payload_kg) +
+                            " must be finite and >= 0");
+    }
+    if (!physics) {
+      const Robot robot = load_robot(args->robot, 0.0);
+      robot.check_pose(std::vector<double>(pose.begin(), pose.end()), "--pose-deg");
+      const double max_kg = robot.description().payload.max_kg;
+      if (args->payload_kg > max_kg) {
+        throw InvalidArgument("--payload-kg " + format_number(args->payload_kg) +
+                              " must be in [0, " + format_number(max_kg) + "] kg (robot '" +
+                              robot.description().name + "')");
+      }
     }
     if (file_error) std::rethrow_exception(file_error);
     const ModePrediction p = file.model->predict(pose, args->payload_kg);
