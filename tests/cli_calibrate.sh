@@ -21,6 +21,12 @@ n2=$(tail -n +2 "$tmp/grid.csv" | cut -d, -f2 | sort -u | wc -l)
 [ "$n2" = 7 ] || { echo "FAIL: axis 2 takes $n2 values, not 7"; fail=1; }
 n16=$(tail -n +2 "$tmp/grid.csv" | cut -d, -f1,6 | sort -u | wc -l)
 [ "$n16" = 1 ] || { echo "FAIL: axes 1 and 6 are not fixed"; fail=1; }
+expect_in "$tmp/grid.csv" "q1_deg,q2_deg,q3_deg,q4_deg,q5_deg,q6_deg,pre_q1_deg" "pre-pose columns"
+# Grid angles print as whole degrees, and every pre-pose differs from its pose on axes 1-3 only.
+! cut -d, -f1-6 "$tmp/grid.csv" | grep -q '9999' || { echo "FAIL: grid angles not rounded"; fail=1; }
+awk -F, 'NR > 1 { if ($4 != $10 || $5 != $11 || $6 != $12) bad = 1; if ($1 != $7 || $2 != $8 || $3 != $9) moved++ }
+  END { exit bad || moved < (NR - 1) * 0.9 }' "$tmp/grid.csv" ||
+  { echo "FAIL: pre-poses must move axes 1-3 (almost always) and nothing else"; fail=1; }
 
 # Three poses of the coarse grid on the twin (low accelerometer rate to keep it quick).
 expect_code 0 "list coarse" -- calibrate --grid coarse --list-poses --payload-kg 0 -o "$tmp/coarse.csv"

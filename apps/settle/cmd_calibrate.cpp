@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -88,7 +89,9 @@ void register_calibrate(CLI::App& app) {
                   "Approach each pose from one offset by this on axes 1-3 [deg] (0: none)")
       ->capture_default_str();
   cmd->add_flag("--list-poses", a->list_poses,
-                "Write the planned grid (q1_deg..q6_deg) instead of running it");
+                "Write the planned grid instead of running it: q1_deg..q6_deg and the excitation "
+                "pre-pose pre_q1_deg..pre_q6_deg each is approached from (the program for a real "
+                "arm; record it and read it back with --log)");
   cmd->add_option("--poses", a->poses,
                   "Run these poses (CSV q1_deg..q6_deg, as --list-poses writes) instead of the "
                   "grid");
@@ -118,11 +121,26 @@ void register_calibrate(CLI::App& app) {
         }
       }
       if (a->list_poses) {
+        // The program to run on a real arm: each pose and the excitation pre-pose it is
+        // approached from (passed without resting; rest --settle-s at the pose), as the twin
+        // runs it, for the first payload given (the stroke aims at that payload's first mode).
+        const double payload = a->payloads_kg.empty() ? 0.0 : a->payloads_kg.front();
+        const Robot arm(robot, default_payload(robot, payload));
+        const std::size_t n = robot.motors.size();
         std::vector<std::string> columns;
-        std::vector<std::vector<double>> data(robot.motors.size());
-        for (std::size_t j = 0; j < robot.motors.size(); ++j) {
-          columns.push_back("q" + std::to_string(j + 1) + "_deg");
-          for (const auto& q : poses) data[j].push_back(q[j] / kDeg);
+        std::vector<std::vector<double>> data(2 * n);
+        // Degrees rounded to 1e-9 so grid angles print as 30, not 29.999999999999996.
+        auto deg = [](double rad) { return std::round(rad / kDeg * 1e9) / 1e9; };
+        for (std::size_t j = 0; j < n; ++j) columns.push_back("q" + std::to_string(j + 1) + "_deg");
+        for (std::size_t j = 0; j < n; ++j)
+          columns.push_back("pre_q" + std::to_string(j + 1) + "_deg");
+        for (std::size_t i = 0; i < poses.size(); ++i) {
+          const std::vector<double> pre =
+              excitation_pose(arm, poses[i], i, a->excitation_deg, SafetyBox{});
+          for (std::size_t j = 0; j < n; ++j) {
+            data[j].push_back(deg(poses[i][j]));
+            data[n + j].push_back(deg(pre[j]));
+          }
         }
         write_output(a->output, format_csv(columns, data));
         return;
