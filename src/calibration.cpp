@@ -213,7 +213,6 @@ std::vector<double> excitation_pose(const Robot& robot, std::span<const double> 
 JointCommand calibration_command(const Robot& robot, std::span<const double> start_rad,
                                  std::span<const std::vector<double>> poses_rad,
                                  const CalibrationOptions& options) {
-  const std::size_t n = robot.motor_count();
   PathRequest request;
   request.waypoints_rad.emplace_back(start_rad.begin(), start_rad.end());
   robot.check_pose(start_rad, "calibration start pose");
@@ -229,17 +228,7 @@ JointCommand calibration_command(const Robot& robot, std::span<const double> sta
     request.dwells_s.push_back(options.settle_s);
   }
   request.dwells_s.pop_back();  // the last pose ends the path
-  JointLimits& lim = request.limits;
-  lim = JointLimits{};
-  for (std::size_t j = 0; j < n; ++j) {
-    const JointLimit& l = robot.limits()[j];
-    const double v = options.speed_fraction * l.max_speed_rad_s;
-    lim.velocity_rad_s.push_back(v);
-    lim.acceleration_rad_s2.push_back(v / 0.25);
-    lim.jerk_rad_s3.push_back(v / 0.25 / 0.05);
-    lim.position_min_rad.push_back(l.lower_rad);
-    lim.position_max_rad.push_back(l.upper_rad);
-  }
+  request.limits = motion_limits(robot, options.speed_fraction);
   // S-curve, not trapezoid: the trapezoid's acceleration steps excite amplitudes at which the
   // harmonic drives' stiffness segments shift the frequency (coarse grid: median error against
   // the linear modes 0.9 % instead of 0.06 %).

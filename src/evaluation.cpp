@@ -32,19 +32,9 @@ std::string num(double v) {
   return s.str();
 }
 
-// The planning limits: the options' own, or the robot's speeds with cr16_limits()'s rule
-// (full speed in 0.25 s, full acceleration in 0.05 s) and its position limits.
+// The planning limits: the options' own, or the robot's (motion_limits()).
 JointLimits limits_for(const Robot& robot, const MoveOptions& options) {
-  if (!options.limits.velocity_rad_s.empty()) return options.limits;
-  JointLimits l;
-  for (const JointLimit& j : robot.limits()) {
-    l.velocity_rad_s.push_back(j.max_speed_rad_s);
-    l.acceleration_rad_s2.push_back(j.max_speed_rad_s / 0.25);
-    l.jerk_rad_s3.push_back(j.max_speed_rad_s / 0.25 / 0.05);
-    l.position_min_rad.push_back(j.lower_rad);
-    l.position_max_rad.push_back(j.upper_rad);
-  }
-  return l;
+  return options.limits.velocity_rad_s.empty() ? motion_limits(robot) : options.limits;
 }
 
 JointCommand to_command(const JointTrajectory& t) {

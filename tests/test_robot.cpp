@@ -23,11 +23,7 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-std::vector<double> deg(std::initializer_list<double> values) {
-  std::vector<double> out;
-  for (double v : values) out.push_back(v * kDeg);
-  return out;
-}
+using settle::test::deg;
 
 // ---- An independent CR16 chain (NOTES §5), Eigen only --------------------------------------
 

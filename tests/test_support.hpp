@@ -1,10 +1,13 @@
 #pragma once
-// Helpers shared by the test files: the seed of randomized property tests.
+// Helpers shared by the test files: the seed of randomized property tests, poses in degrees.
 
 #include <gtest/gtest.h>
 #include <cstdint>
 #include <cstdlib>
+#include <initializer_list>
+#include <numbers>
 #include <string>
+#include <vector>
 
 namespace settle::test {
 
@@ -15,6 +18,13 @@ inline std::uint64_t seed() {
   if (const char* env = std::getenv("SETTLE_TEST_SEED")) s = std::strtoull(env, nullptr, 10);
   ::testing::Test::RecordProperty("seed", std::to_string(s));
   return s;
+}
+
+/// Angles given in degrees, in radians.
+inline std::vector<double> deg(std::initializer_list<double> values) {
+  std::vector<double> out;
+  for (double v : values) out.push_back(v * std::numbers::pi / 180.0);
+  return out;
 }
 
 }  // namespace settle::test

@@ -61,11 +61,7 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-std::vector<double> deg(std::initializer_list<double> values) {
-  std::vector<double> out;
-  for (double v : values) out.push_back(v * kDeg);
-  return out;
-}
+using settle::test::deg;
 
 TwinConfig quiet_config(double command_rate_hz, double accel_rate_hz) {
   TwinConfig c;

@@ -185,14 +185,8 @@ void run_demo(const DemoArgs& args) {
   rig_o.seed = 11;
   const MoveSpec rig_move{{0.0}, {45 * kDeg}, 0.0};
   // Identify from the unshaped run's accelerometer, as on the real rig.
-  const JointTrajectory rig_cmd =
-      resample(plan_move(rig_move.from_rad, rig_move.to_rad,
-                         JointLimits{{rig.limits()[0].max_speed_rad_s},
-                                     {rig.limits()[0].max_speed_rad_s / 0.25},
-                                     {rig.limits()[0].max_speed_rad_s / 0.25 / 0.05},
-                                     {rig.limits()[0].lower_rad},
-                                     {rig.limits()[0].upper_rad}}),
-               rig_o.command_rate_hz);
+  const JointTrajectory rig_cmd = resample(
+      plan_move(rig_move.from_rad, rig_move.to_rad, motion_limits(rig)), rig_o.command_rate_hz);
   TwinConfig rig_cfg;
   rig_cfg.command_rate_hz = rig_o.command_rate_hz;
   rig_cfg.accelerometer.sample_rate_hz = rig_o.accel_rate_hz;

@@ -208,4 +208,10 @@ SimulationLog simulate(const Robot& robot, const TwinConfig& config,
                        const JointTrajectory& trajectory, double settle_s,
                        std::string_view source = "trajectory");
 
+/// Planning limits for moves of `robot`: each motor's maximum speed times `speed_fraction`,
+/// reached in 0.25 s, that acceleration in 0.05 s (cr16_limits()'s ratios), and the motor's
+/// position limits. The rule of the evaluation's moves (fraction 1), the calibration's and the
+/// demo's. Throws InvalidArgument unless speed_fraction is in (0, 1].
+JointLimits motion_limits(const Robot& robot, double speed_fraction = 1.0);
+
 }  // namespace settle
