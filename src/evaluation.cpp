@@ -34,8 +34,14 @@ std::string num(double v) {
 }
 
 // The planning limits: the options' own, or the robot's (motion_limits()).
-JointLimits limits_for(const Robot& robot, const MoveOptions& options) {
-  return options.limits.velocity_rad_s.empty() ? motion_limits(robot) : options.limits;
+// The move's limits: the options' or the robot's (motion_limits), slowed where the move would
+// need more than 90 % of a motor's peak torque (torque_feasible_limits): a move the motors
+// cannot make is no test of a command.
+JointLimits limits_for(const Robot& robot, const MoveSpec& move, const MoveOptions& options) {
+  return torque_feasible_limits(
+      robot, move.from_rad, move.to_rad,
+      options.limits.velocity_rad_s.empty() ? motion_limits(robot) : options.limits,
+      options.profile);
 }
 
 TwinConfig twin_config(const MoveOptions& options, std::uint64_t seed) {
@@ -158,7 +164,7 @@ MoveMetrics run_move(const Robot& robot, const MoveSpec& move, const std::option
   robot.check_pose(move.to_rad, "move target pose");
   if (shaper) shaper->validate();
   const JointTrajectory plan =
-      plan_move(move.from_rad, move.to_rad, limits_for(robot, options), options.profile);
+      plan_move(move.from_rad, move.to_rad, limits_for(robot, move, options), options.profile);
   const JointTrajectory command =
       shaper ? shape(plan, *shaper, ShapeOptions{options.command_rate_hz, false}).trajectory
              : resample(plan, options.command_rate_hz);
@@ -183,7 +189,7 @@ MoveMetrics run_command(const Robot& robot, const MoveSpec& move, const JointTra
           "command for the move has " + std::to_string(command.joints()) + " joints, the robot " +
               std::to_string(robot.motor_count()));
 
-  const JointLimits limits = limits_for(robot, options);
+  const JointLimits limits = limits_for(robot, move, options);
   const JointTrajectory plan = plan_move(move.from_rad, move.to_rad, limits, options.profile);
   const JointTrajectory unshaped = resample(plan, options.command_rate_hz);
   const double period_s = 1.0 / options.command_rate_hz;
@@ -331,7 +337,7 @@ MoveMetrics run_command_method(const Robot& robot, const PhysicsPoseModel& model
   const RobotDescription fitted = model.fitted_description();
   const Robot model_robot(fitted, default_payload(fitted, told_payload_kg));
   const JointTrajectory plan =
-      plan_move(move.from_rad, move.to_rad, limits_for(robot, options), options.profile);
+      plan_move(move.from_rad, move.to_rad, limits_for(robot, move, options), options.profile);
   ModelCommandOptions o = method.options;
   o.controller = controller_from(model.servo, options.command_rate_hz);
   if (servo_bandwidth_hz) o.controller.servo_bandwidth_hz = *servo_bandwidth_hz;

@@ -269,6 +269,25 @@ ModelCommand model_command(const Robot& model, const JointTrajectory& plan_in,
       phi(d, i) = spring.stiffness.deflection_rad(u);
     }
   }
+  // The motors' torque, where the description gives their peak: J_r θ̈_m + τ must fit.
+  for (std::size_t j = 0; j < nm; ++j) {
+    const auto d = static_cast<Eigen::Index>(model.motor_dofs()[j]);
+    const DriveEffects& e = model.springs()[static_cast<std::size_t>(d)].drive;
+    if (e.motor_peak_torque_nm <= 0) continue;
+    for (Eigen::Index i = 1; i + 1 < ni; ++i) {
+      const double acc = (q(d, i + 1) + phi(d, i + 1) - 2.0 * (q(d, i) + phi(d, i)) + q(d, i - 1) +
+                          phi(d, i - 1)) /
+                         (h * h);
+      const double torque = e.rotor_inertia_kgm2 * acc + tau(d, i);
+      if (std::abs(torque) > e.motor_peak_torque_nm) {
+        throw InvalidData(
+            who + ": joint " + plan_in.joint_names[j] + " needs " + short_num(torque) +
+            " N*m of motor torque at t = " + short_num(times[static_cast<std::size_t>(i)]) +
+            " s, over its motor's peak " + short_num(e.motor_peak_torque_nm) +
+            " N*m (the model's description); plan the move slower");
+      }
+    }
+  }
   Eigen::MatrixXd theta(static_cast<Eigen::Index>(nm), static_cast<Eigen::Index>(periods + 2));
   Eigen::MatrixXd link(static_cast<Eigen::Index>(nm), static_cast<Eigen::Index>(periods + 2));
   for (std::size_t j = 0; j < nm; ++j) {

@@ -342,6 +342,11 @@ RobotDescription parse_description(const std::string& text, const std::filesyste
 
 }  // namespace
 
+RobotDescription without_drive_effects(RobotDescription description) {
+  for (ElasticJointSpec& j : description.joints) j.drive = DriveEffects{};
+  return description;
+}
+
 RobotDescription read_robot_description(std::string_view name_or_path) {
   const std::string arg(name_or_path);
   const bool is_path = arg.find('/') != std::string::npos ||
@@ -825,7 +830,15 @@ Eigen::MatrixXd Robot::effective_stiffness(const StaticState& rest) const {
     throw InvalidArgument("static state has " + std::to_string(kt.size()) + " hinges, robot '" +
                           description_.name + "' has " + std::to_string(dof()));
   }
-  return Eigen::MatrixXd(kt.asDiagonal()) + gravity_stiffness(rest.link_rad);
+  // A drive with hysteresis adds the Dahl law's small-amplitude slope σ: a vibration much
+  // smaller than T_h / σ about a rest state sees σ (1 ∓ z / T_h) on its two half-cycles, σ on
+  // average, in parallel with the spring's tangent (DriveEffects).
+  Eigen::VectorXd k = kt;
+  for (std::size_t i = 0; i < dof(); ++i) {
+    const DriveEffects& e = spring_of_dof_[i].drive;
+    if (e.hysteresis_nm > 0) k[static_cast<Eigen::Index>(i)] += e.hysteresis_stiffness_nm_per_rad;
+  }
+  return Eigen::MatrixXd(k.asDiagonal()) + gravity_stiffness(rest.link_rad);
 }
 
 Eigen::MatrixXd Robot::damping_matrix(const StaticState& rest) const {

@@ -667,6 +667,66 @@ JointLimits motion_limits(const Robot& robot, double speed_fraction) {
   return l;
 }
 
+JointLimits torque_feasible_limits(const Robot& robot, std::span<const double> from_rad,
+                                   std::span<const double> to_rad, const JointLimits& limits,
+                                   Profile profile, double torque_fraction) {
+  if (!(std::isfinite(torque_fraction) && torque_fraction > 0.0 && torque_fraction <= 1.0)) {
+    throw InvalidArgument("torque fraction " + format_number(torque_fraction) +
+                          " must be in (0, 1]");
+  }
+  const auto& springs = robot.springs();
+  const std::vector<int>& dofs = robot.motor_dofs();
+  bool limited = false;
+  for (int d : dofs)
+    limited = limited || springs[static_cast<std::size_t>(d)].drive.motor_peak_torque_nm > 0;
+  if (!limited) return limits;
+  const JointTrajectory plan = resample(plan_move(from_rad, to_rad, limits, profile), 500.0);
+  const auto nv = static_cast<Eigen::Index>(robot.dof());
+  const auto n = static_cast<Eigen::Index>(plan.samples());
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(nv, n), qd = q, qdd = q;
+  for (std::size_t j = 0; j < dofs.size(); ++j) {
+    const auto d = static_cast<Eigen::Index>(dofs[j]);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const auto ii = static_cast<std::size_t>(i);
+      q(d, i) = plan.positions_rad[j][ii];
+      qd(d, i) = plan.velocities_rad_s[j][ii];
+      qdd(d, i) = plan.accelerations_rad_s2[j][ii];
+    }
+  }
+  const Eigen::MatrixXd full = robot.inverse_dynamics(q, qd, qdd);
+  const Eigen::MatrixXd gravity =
+      robot.inverse_dynamics(q, Eigen::MatrixXd::Zero(nv, n), Eigen::MatrixXd::Zero(nv, n));
+  // |g + x·d| ≤ c·T for x = 1/k² ∈ (0, 1]: feasible x form [0, x*] when |g| ≤ c·T.
+  double x_max = 1.0;
+  for (std::size_t j = 0; j < dofs.size(); ++j) {
+    const auto d = static_cast<Eigen::Index>(dofs[j]);
+    const DriveEffects& e = springs[static_cast<std::size_t>(dofs[j])].drive;
+    if (e.motor_peak_torque_nm <= 0) continue;
+    const double cap = torque_fraction * e.motor_peak_torque_nm;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double g = gravity(d, i);
+      const double dyn = full(d, i) - g + e.rotor_inertia_kgm2 * qdd(d, i);
+      if (std::abs(g) > cap) {
+        throw InvalidData("joint " + plan.joint_names[j] + " needs " + format_number(g) +
+                          " N*m against gravity alone at t = " +
+                          format_number(plan.time_s[static_cast<std::size_t>(i)]) +
+                          " s of the move, over " + format_number(torque_fraction) +
+                          " of its motor's peak " + format_number(e.motor_peak_torque_nm) +
+                          " N*m: no duration makes this move feasible");
+      }
+      if (dyn > 0) x_max = std::min(x_max, (cap - g) / dyn);
+      if (dyn < 0) x_max = std::min(x_max, (cap + g) / -dyn);
+    }
+  }
+  if (x_max >= 1.0) return limits;
+  const double k = 1.0 / std::sqrt(x_max) * (1.0 + 1e-6);
+  JointLimits slow = limits;
+  for (double& v : slow.velocity_rad_s) v /= k;
+  for (double& a : slow.acceleration_rad_s2) a /= k * k;
+  for (double& jr : slow.jerk_rad_s3) jr /= k * k * k;
+  return slow;
+}
+
 SimulationLog simulate(const Robot& robot, const TwinConfig& config, const JointCommand& command,
                        double settle_s, std::string_view source) {
   config.validate();

@@ -55,9 +55,10 @@ TEST(Calibration, PaperGridFixesAxes1And6AndStaysInLimitsAndBox) {
 // The CR16 with every joint linear at its catalog stiffness K₃: its free decays are exactly
 // the linear modes, so the calibration pipeline (stops, excitation, identification, mode
 // choice) can be held to the modal truth. With the catalog's three-segment law a decay's
-// frequency and damping drift with its amplitude (docs/calibration.md).
+// frequency and damping drift with its amplitude (docs/calibration.md). No drive friction or
+// hysteresis either, whose energy loss the modal damping does not hold.
 RobotDescription linear_cr16() {
-  RobotDescription d = read_robot_description("cr16");
+  RobotDescription d = without_drive_effects(read_robot_description("cr16"));
   for (ElasticJointSpec& j : d.joints) {
     j.stiffness.law = StiffnessLaw::linear;
     j.stiffness.stiffness_nm_per_rad.fill(j.stiffness.stiffness_nm_per_rad[2]);
@@ -74,7 +75,6 @@ TEST(Calibration, TwinRunReproducesTheModalTruth) {
   poses.assign(grid.begin() + static_cast<std::ptrdiff_t>(first),
                grid.begin() + static_cast<std::ptrdiff_t>(first + 4));
   CalibrationOptions o = fast_options();
-  o.drive_effects = false;  // the modal truth has no friction or hysteresis
   const CalibrationReport r = run_calibration_on_twin(d, poses, o);
   ASSERT_EQ(r.dataset.samples.size(), poses.size());
   const Robot robot(d, default_payload(d, 8.0));

@@ -37,8 +37,11 @@ TEST(Evaluation, ZvdFromTheModalTruthRemovesNinetyPercent) {
   // The ZVD shaper designed at the command rate from the twin's own first mode at the target
   // pose must cancel the residual vibration of that mode: ≥ 90 % reduction of the peak (what
   // is left is the higher modes the single-mode shaper does not target, and sensor noise).
+  // Without the drives' hysteresis, whose stiffness depends on the vibration's amplitude, so
+  // that the modal analysis is the exact truth.
   const MoveSpec move = cr16_move();
-  const Robot robot = load_robot("cr16", move.payload_kg);
+  const RobotDescription d = without_drive_effects(read_robot_description("cr16"));
+  const Robot robot(d, default_payload(d, move.payload_kg));
   const MoveOptions o = short_options();
   const Mode truth = robot.modes(move.to_rad).modes.front().to_mode();
   const std::vector<MoveMetrics> runs =

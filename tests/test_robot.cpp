@@ -152,7 +152,8 @@ Payload random_payload(std::mt19937_64& rng) {
 // ---- stiffness law --------------------------------------------------------------------------
 
 TEST(JointStiffness, PiecewiseLawIsTheCatalogCurve) {
-  // Harmonic-drive size 32 (NOTES §5): T1 29 Nm, K1 6.7e4; T2 108 Nm, K2 1.1e5; K3 1.2e5.
+  // Harmonic-drive size 32 (Harmonic Drive LLC CSF/CSG catalog, torsional stiffness): T1 29 Nm,
+  // K1 6.7e4; T2 108 Nm, K2 1.1e5; K3 1.2e5.
   const JointStiffness s{StiffnessLaw::piecewise, {6.7e4, 1.1e5, 1.2e5}, {29, 108}};
   s.validate("size 32");
   const double phi1 = 29 / 6.7e4, phi2 = phi1 + 79 / 1.1e5;
@@ -434,8 +435,10 @@ TEST(RobotModes, Cr16FirstModeLiesInThePapersBand) {
 }
 
 TEST(RobotModes, DampingIsAboutOnePercentOnTheFirstMode) {
-  // damping_beta_s was chosen as 2 · 0.01 / ω₁ at the home pose with 16 kg.
-  const Robot r = load_robot("cr16", 16);
+  // damping_beta_s was chosen as 2 · 0.01 / ω₁ at the home pose with 16 kg, ω₁ of the springs
+  // alone (without the drives' hysteresis slope, which raises ω₁ and lowers ζ = β K_t / 2ω).
+  const RobotDescription d = without_drive_effects(read_robot_description("cr16"));
+  const Robot r(d, default_payload(d, 16));
   const ModalAnalysis a = r.modes(r.description().home_rad);
   EXPECT_NEAR(a.modes[0].damping_ratio, 0.01, 0.0002);
   // Stiffness-proportional: the higher modes are more damped.
@@ -467,6 +470,27 @@ TEST(RobotModes, ModalDampingMatchesTheStateSpaceEigenvalues) {
                 0.05 * a.modes[k].damping_ratio)
         << "mode " << k;
   }
+}
+
+TEST(RobotModes, DriveHysteresisAddsItsSmallAmplitudeSlope) {
+  // effective_stiffness() = the springs' tangents + each hysteretic drive's σ + gravity: the
+  // same rest state with and without the drive effects differs by diag(σ) exactly, and the
+  // modes move up accordingly.
+  const RobotDescription full = read_robot_description("cr16");
+  const RobotDescription bare = without_drive_effects(full);
+  const Robot a(full, default_payload(full, 8)), b(bare, default_payload(bare, 8));
+  const std::vector<double> pose = deg({10, 20, 60, -20, 70, 5});
+  const StaticState rest = a.equilibrium(pose);
+  const Eigen::MatrixXd diff = a.effective_stiffness(rest) - b.effective_stiffness(rest);
+  for (Eigen::Index i = 0; i < 6; ++i) {
+    for (Eigen::Index j = 0; j < 6; ++j) {
+      const auto& e = full.joints[static_cast<std::size_t>(i)].drive;
+      const double want = i == j && e.hysteresis_nm > 0 ? e.hysteresis_stiffness_nm_per_rad : 0.0;
+      EXPECT_NEAR(diff(i, j), want, 1e-9 * a.effective_stiffness(rest).norm()) << i << "," << j;
+    }
+  }
+  ASSERT_GT(full.joints[1].drive.hysteresis_stiffness_nm_per_rad, 0);
+  EXPECT_GT(a.modes(pose).modes[0].frequency_hz, b.modes(pose).modes[0].frequency_hz * 1.01);
 }
 
 TEST(RobotModes, RigReproducesThePapersMeasuredMode) {

@@ -195,11 +195,13 @@ TEST(TwinIdentified, Cr16MoveReproducesTheModalAnalysis) {
   // segments of the piecewise stiffness law, then 2 s of free decay with the paper's sensor
   // (noise, quantisation). The identified dominant mode must match the modal analysis at the
   // end pose within 2 % in frequency and 25 % in damping (the acceptance).
-  const Robot robot = load_robot("cr16", 16);
+  // Without the drives' friction and hysteresis, whose energy loss the modal damping does not
+  // hold (DriveEffectsStiffenTheStopAsTheModalAnalysisSays below has them).
+  const RobotDescription d = without_drive_effects(read_robot_description("cr16"));
+  const Robot robot(d, default_payload(d, 16));
   const std::vector<double> end = deg({0, -30, 90, 0, 120, 0});
   const JointCommand cmd = move(deg({0, -45, 70, 0, 120, 0}), end, 0.6, 500);
   TwinConfig config;
-  config.drive_effects = false;  // the modal analysis has no friction or hysteresis
   config.seed = test::seed();
   const SimulationLog log = simulate(robot, config, cmd, 2.0);
   const ModalAnalysis truth = robot.modes(end);
@@ -219,6 +221,30 @@ TEST(TwinIdentified, Cr16MoveReproducesTheModalAnalysis) {
   RecordProperty("identify_zeta", std::to_string(m.damping_ratio));
   EXPECT_NEAR(m.frequency_hz, truth.modes[0].frequency_hz, 0.02 * truth.modes[0].frequency_hz);
   EXPECT_NEAR(m.damping_ratio, z, 0.25 * z) << m.to_string();
+}
+
+TEST(TwinIdentified, DriveEffectsStiffenTheStopAsTheModalAnalysisSays) {
+  // The same move on the twin with the drives' friction and hysteresis on (the default): the
+  // residual vibration is small against T_h / σ, so it sees the springs' tangents plus the
+  // hysteresis slope σ, as Robot::modes() has it; the modes without σ are several percent low.
+  const RobotDescription d = read_robot_description("cr16");
+  const Robot robot(d, default_payload(d, 16));
+  const RobotDescription bare = without_drive_effects(d);
+  const Robot without_sigma(bare, default_payload(bare, 16));
+  const std::vector<double> end = deg({0, -30, 90, 0, 120, 0});
+  const JointCommand cmd = move(deg({0, -45, 70, 0, 120, 0}), end, 0.6, 500);
+  TwinConfig config;
+  config.seed = test::seed();
+  ASSERT_TRUE(config.drive_effects);
+  const SimulationLog log = simulate(robot, config, cmd, 2.0);
+  const double truth = robot.modes(end).modes[0].frequency_hz;
+  const double low = without_sigma.modes(end).modes[0].frequency_hz;
+  const IdentifiedMode m = settle_identify(log, 0.6 + 0.3, truth);
+  RecordProperty("truth_hz", std::to_string(truth));
+  RecordProperty("without_sigma_hz", std::to_string(low));
+  RecordProperty("identified_hz", std::to_string(m.frequency_hz));
+  EXPECT_GT(truth, low * 1.02);
+  EXPECT_NEAR(m.frequency_hz, truth, 0.01 * truth) << m.to_string();
 }
 
 TEST(TwinIdentified, RigSwingReproducesThePapersMode) {

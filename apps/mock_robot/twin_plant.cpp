@@ -13,9 +13,6 @@ TwinPlant::TwinPlant(const std::string& robot, double payload_kg, double tick_hz
   config_.interpolation = CommandInterpolation::linear;
   config_.accelerometer.sample_rate_hz = accel_rate_hz;
   config_.seed = seed;
-  // Without the drive effects, so that the twin's modal analysis is the truth the recorded
-  // log's identification is checked against (tests/cli_robot_loop.sh).
-  config_.drive_effects = false;
   config_.validate();
   if (!accel_csv.empty()) {
     csv_ = std::fopen(accel_csv.c_str(), "w");

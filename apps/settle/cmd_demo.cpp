@@ -277,14 +277,20 @@ void run_demo(const DemoArgs& args) {
   // ---- (b) CR16: pose model, Tables 3, 4, 5 -------------------------------------------------
   say("\n== (b) CR16: calibration on the twin (coarse grid), quadratic pose model ==\n");
   const RobotDescription cr = read_robot_description("cr16");
+  // The nominal description a user of the arm would have: deliberately wrong. It plans the
+  // calibration (the excitation strokes' aim, the limits), and the physics model starts from it.
+  const std::filesystem::path nominal_path =
+      std::filesystem::absolute(write_nominal_description(args.out));
+  const RobotDescription nominal = read_robot_description(nominal_path.string());
   CalibrationOptions co;
+  co.planning = nominal;
   co.grid = CalibrationGrid::coarse;
   co.payloads_kg = args.quick ? std::vector<double>{0, 16} : std::vector<double>{0, 8, 16};
   co.threads = static_cast<unsigned>(threads);
   co.progress = terminal_progress("calibrate");
   const auto tc0 = std::chrono::steady_clock::now();
   const CalibrationReport cal =
-      run_calibration_on_twin(cr, plan_calibration_poses(cr, co.grid, co.box), co);
+      run_calibration_on_twin(cr, plan_calibration_poses(nominal, co.grid, co.box), co);
   const double cal_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - tc0).count();
   const CalibrationDataset& ds = cal.dataset;
@@ -308,10 +314,7 @@ void run_demo(const DemoArgs& args) {
                             {"cv_frequency_median", cv.summary.errors.frequency.median},
                             {"cv_frequency_p95", cv.summary.errors.frequency.p95},
                             {"cv_damping_median", cv.summary.errors.damping.median}};
-  // The physics model, from a deliberately wrong nominal description.
-  const std::filesystem::path nominal_path =
-      std::filesystem::absolute(write_nominal_description(args.out));
-  const RobotDescription nominal = read_robot_description(nominal_path.string());
+  // The physics model, from the nominal description.
   PhysicsFitOptions po;
   po.threads = static_cast<unsigned>(threads);
   const auto tp0 = std::chrono::steady_clock::now();

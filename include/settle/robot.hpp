@@ -192,6 +192,10 @@ struct RobotDescription {
   friend bool operator==(const RobotDescription&, const RobotDescription&) = default;
 };
 
+/// `description` without its drives' friction, hysteresis and motor limits: the arm
+/// TwinConfig::drive_effects = false simulates, whose small-amplitude modes have no σ.
+[[nodiscard]] RobotDescription without_drive_effects(RobotDescription description);
+
 /// The folder holding robots/: $SETTLE_DATA_DIR if set, else the source tree's data/ folder
 /// compiled in.
 std::filesystem::path data_dir();
@@ -348,7 +352,10 @@ class Robot {
   /// InvalidArgument for a bad pose, NoResult when the fixed-point iteration does not converge
   /// (gravity stronger than the springs).
   [[nodiscard]] StaticState equilibrium(std::span<const double> pose_rad) const;
-  /// Tangent stiffness K_eff = K_t + ∂g/∂q at a static state [N·m/rad], dof() × dof().
+  /// Small-amplitude stiffness K_eff = K_t + K_h + ∂g/∂q at a static state [N·m/rad],
+  /// dof() × dof(): the springs' tangents, plus, for a drive with hysteresis, its Dahl slope σ
+  /// (DriveEffects::hysteresis_stiffness_nm_per_rad), the stiffness a vibration much smaller
+  /// than T_h / σ sees on average.
   [[nodiscard]] Eigen::MatrixXd effective_stiffness(const StaticState& rest) const;
   /// Damping matrix D = β K_t at a static state [N·m·s/rad], dof() × dof(), diagonal.
   [[nodiscard]] Eigen::MatrixXd damping_matrix(const StaticState& rest) const;
@@ -358,7 +365,9 @@ class Robot {
   [[nodiscard]] Eigen::MatrixXd inverse_dynamics(const Eigen::MatrixXd& q,
                                                  const Eigen::MatrixXd& qd,
                                                  const Eigen::MatrixXd& qdd) const;
-  /// Modes at the rest pose reached when `pose_rad` is commanded: K_eff φ = ω² M(q*) φ, the
+  /// Small-amplitude modes at the rest pose reached when `pose_rad` is commanded (the
+  /// residual vibration after a stop; with the drives' hysteresis σ, effective_stiffness()):
+  /// K_eff φ = ω² M(q*) φ, the
   /// damping ratio from D, the TCP direction J(q*) φ; ascending. Throws InvalidArgument for a
   /// bad pose, NoResult for an unstable equilibrium.
   [[nodiscard]] ModalAnalysis modes(std::span<const double> pose_rad) const;

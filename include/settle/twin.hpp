@@ -210,4 +210,17 @@ SimulationLog simulate(const Robot& robot, const TwinConfig& config,
 /// demo's. Throws InvalidArgument unless speed_fraction is in (0, 1].
 JointLimits motion_limits(const Robot& robot, double speed_fraction = 1.0);
 
+/// `limits` slowed, when it must be, so that the move from `from_rad` to `to_rad` planned with
+/// them (plan_move with `profile`) needs at most `torque_fraction` of each motor's peak torque
+/// (DriveEffects::motor_peak_torque_nm): velocity ÷ k, acceleration ÷ k², jerk ÷ k³ stretch the
+/// move k times in time, which divides its dynamic torque |J_r q̈ + τ(q, q̇, q̈) − g(q)| by k²
+/// (rigid-body inverse dynamics of `robot` at 500 Hz) while the gravity torque g(q) stays. k is
+/// the smallest ≥ 1 that fits (unchanged limits when the move fits or no motor has a peak
+/// torque). Throws InvalidData naming the joint when gravity alone needs more than the fraction
+/// of the peak somewhere on the path (no duration fits), InvalidArgument unless the fraction is
+/// in (0, 1].
+JointLimits torque_feasible_limits(const Robot& robot, std::span<const double> from_rad,
+                                   std::span<const double> to_rad, const JointLimits& limits,
+                                   Profile profile, double torque_fraction = 0.9);
+
 }  // namespace settle
