@@ -233,6 +233,31 @@ void run_demo(const DemoArgs& args) {
     r.sample_rate_hz = rig_o.command_rate_hz;
     rig_shapers.push_back(design(r));
   }
+  // The move sized like for like: the 45 deg move at full speed leaves tens of m/s² unshaped,
+  // the paper's rig 1.263, so the speed fraction (velocity, acceleration and jerk limits
+  // together) is bisected until the unshaped residual is the paper's.
+  double rig_fraction = 1.0;
+  {
+    auto unshaped_peak = [&](double f) {
+      MoveOptions o = rig_o;
+      o.limits = motion_limits(rig, f);
+      return compare_shapers(rig, rig_move, {}, o).front().peak_residual_mps2;
+    };
+    double lo = 1e-3, hi = 1.0;
+    if (unshaped_peak(hi) > kPaperRigPeak && unshaped_peak(lo) < kPaperRigPeak) {
+      for (int it = 0; it < 30 && hi / lo > 1.0005; ++it) {
+        const double mid = std::sqrt(lo * hi);
+        (unshaped_peak(mid) > kPaperRigPeak ? hi : lo) = mid;
+      }
+      rig_fraction = std::sqrt(lo * hi);
+    }
+    rig_o.limits = motion_limits(rig, rig_fraction);
+  }
+  std::snprintf(line, sizeof line,
+                "move sized to the paper's unshaped residual (%.3f m/s^2): speed fraction %.4f "
+                "(%.2f deg/s)\n",
+                kPaperRigPeak, rig_fraction, rig_o.limits.velocity_rad_s.front() / kDeg);
+  say(line);
   const std::vector<MoveMetrics> rig_runs = compare_shapers(rig, rig_move, rig_shapers, rig_o);
   say("Table 1   peak [m/s^2]  reduction  below 10 % [s]  | paper: peak  reduction  below 10 %\n");
   nlohmann::ordered_json t1 = nlohmann::ordered_json::array();
@@ -262,10 +287,13 @@ void run_demo(const DemoArgs& args) {
        {{"frequency_hz", rig_mode.frequency_hz}, {"damping_ratio", rig_mode.damping_ratio}}},
       {"truth",
        {{"frequency_hz", rig_truth.frequency_hz}, {"damping_ratio", rig_truth.damping_ratio}}},
+      {"speed_fraction", rig_fraction},
       {"table1", t1}};
   html +=
-      "<h2>(a) Single-joint rig — Table 1</h2>\n<p>45° move at 500 Hz; mode identified "
-      "from the unshaped run's accelerometer: " +
+      "<h2>(a) Single-joint rig — Table 1</h2>\n<p>45° move at 500 Hz, its speed sized so "
+      "that the unshaped residual is the paper's " +
+      fmt("%.3f m/s²", kPaperRigPeak) + " (speed fraction " + fmt("%.4f", rig_fraction) +
+      "); mode identified from a full-speed unshaped run's accelerometer: " +
       fmt("%.4f Hz", rig_mode.frequency_hz) + ", ζ = " + fmt("%.5f", rig_mode.damping_ratio) +
       " (modal truth " + fmt("%.4f Hz", rig_truth.frequency_hz) +
       ", ζ = " + fmt("%.5f", rig_truth.damping_ratio) + "; paper 2.844 Hz, 0.0089).</p>\n<table>" +
@@ -507,11 +535,12 @@ void run_demo(const DemoArgs& args) {
   }
   results["table4"] = t4j;
   say("\nTable 5   q2..q5 [deg]   m    ZV %   ZVD %   EI %  | paper ZV %  ZVD %   EI %  | "
-      "physics, 2 modes: ZVD %  EI %  EI2 %  | model %  model+zv %\n");
+      "physics, 2 modes: ZVD %  EI %  EI2 %  | model %  model+zv %  | unshaped [m/s^2]\n");
   nlohmann::ordered_json t5 = nlohmann::ordered_json::array();
-  std::string t5h = table_head({"θ2..θ5 [°]", "m [kg]", "ZV", "ZVD", "EI", "paper ZV", "paper ZVD",
-                                "paper EI", "ZVD (physics, 2 modes)", "EI (physics, 2 modes)",
-                                "EI2 (physics, 2 modes)", "model command", "model command + ZV"});
+  std::string t5h =
+      table_head({"θ2..θ5 [°]", "m [kg]", "ZV", "ZVD", "EI", "paper ZV", "paper ZVD", "paper EI",
+                  "ZVD (physics, 2 modes)", "EI (physics, 2 modes)", "EI2 (physics, 2 modes)",
+                  "model command", "model command + ZV", "unshaped peak [m/s²]"});
   double sum_physics = 0, sum_model = 0, worst_model = 1e9;
   double sum_ours = 0, sum_paper = 0;
   for (std::size_t i = 0; i < std::size(kPaperPoints); ++i) {
@@ -531,12 +560,13 @@ void run_demo(const DemoArgs& args) {
                              fmt("%g", p.q_deg[3]) + "/" + fmt("%g", p.q_deg[4]);
     std::snprintf(line, sizeof line,
                   "          %-14s %3.0f  %6.1f  %6.1f  %6.1f |    %6.2f  %6.2f  %6.2f  |  "
-                  "%21.1f  %5.1f  %5.1f  |  %6.1f  %9.1f\n",
+                  "%21.1f  %5.1f  %5.1f  |  %6.1f  %9.1f   |  %8.3f\n",
                   pose.c_str(), p.payload_kg, zv, zvd, ei, p.zv_pct, p.zvd_pct, p.ei_pct, zvd2,
-                  ei2m, ei22, mc, mczv);
+                  ei2m, ei22, mc, mczv, r[0].peak_residual_mps2);
     say(line);
     t5.push_back({{"pose_deg", p.q_deg},
                   {"payload_kg", p.payload_kg},
+                  {"unshaped_peak_mps2", r[0].peak_residual_mps2},
                   {"zv", zv / 100},
                   {"zvd", zvd / 100},
                   {"ei", ei / 100},
@@ -551,7 +581,8 @@ void run_demo(const DemoArgs& args) {
     t5h += table_row({pose, fmt("%g", p.payload_kg), fmt("%.1f %%", zv), fmt("%.1f %%", zvd),
                       fmt("%.1f %%", ei), fmt("%.2f %%", p.zv_pct), fmt("%.2f %%", p.zvd_pct),
                       fmt("%.2f %%", p.ei_pct), fmt("%.1f %%", zvd2), fmt("%.1f %%", ei2m),
-                      fmt("%.1f %%", ei22), fmt("%.1f %%", mc), fmt("%.1f %%", mczv)});
+                      fmt("%.1f %%", ei22), fmt("%.1f %%", mc), fmt("%.1f %%", mczv),
+                      fmt("%.3f", r[0].peak_residual_mps2)});
   }
   std::snprintf(line, sizeof line,
                 "          mean over the table: paper's method on the twin %.1f %%, paper %.1f %%, "
@@ -637,6 +668,23 @@ void run_demo(const DemoArgs& args) {
   scatter.series = {sp, se, spp, sep};
   scatter.width_px = 680;
   scatter.height_px = 420;
+  // What each method costs against what it removes: one point per method (median delay,
+  // median and P10 reduction) on the physics model's random moves.
+  Plot tradeoff;
+  tradeoff.title = "Random moves: delay added against reduction (upper dot median, lower P10)";
+  tradeoff.x_label = "median delay added to the move [s]";
+  tradeoff.y_label = "reduction of the peak residual [%]";
+  for (const ShaperSummary& s : evp.summary) {
+    if (s.shaper == "none") continue;
+    tradeoff.series.push_back(PlotSeries{s.shaper,
+                                         {s.median_delay_s, s.median_delay_s},
+                                         {100 * s.median_reduction, 100 * s.p10_reduction},
+                                         "",
+                                         true,
+                                         2.0});
+  }
+  tradeoff.width_px = 680;
+  tradeoff.height_px = 420;
   auto summary_table = [&](const EvaluationResult& r) {
     std::string t = table_head({"shaper", "median reduction", "P10 reduction", "median delay [s]",
                                 "median settle [s]", "unsettled"});
@@ -652,7 +700,7 @@ void run_demo(const DemoArgs& args) {
           fmt("%.2f %%", 100 * ev.median_frequency_error) + "):</p>\n<table>" + summary_table(ev) +
           "</table>\n<p>Physics model, shapers for its two lowest modes (median frequency error " +
           fmt("%.2f %%", 100 * evp.median_frequency_error) + "):</p>\n<table>" +
-          summary_table(evp) + "</table>\n" + render_svg(scatter);
+          summary_table(evp) + "</table>\n" + render_svg(scatter) + render_svg(tradeoff);
 
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   results["wall_time_s"] = wall;
@@ -666,7 +714,9 @@ void run_demo(const DemoArgs& args) {
       "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:2px "
       "8px;text-align:right}th{background:#eee}svg{display:block;margin:.5em 0}"
       "</style></head><body>\n<h1>settle demo: the paper's experiments on the digital twin</h1>"
-      "\n<p>Residual = |a − a_rest| of the TCP accelerometer (1 ms block average) after the "
+      "\n<p>Residual = |a − a_rest| of the TCP accelerometer (" +
+      fmt("%.0f ms", 1000 * MoveOptions{}.block_s) +
+      " block average) after the "
       "commanded motion ends; times from the end of the unshaped command. Paper numbers from "
       "its Tables 1, 3, 4, 5. The pose model is fitted to the calibration run's identified "
       "stops, as on a real arm; the twin's modal truth is used only to score it.</p>\n" +
