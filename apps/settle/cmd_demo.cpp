@@ -681,8 +681,14 @@ void run_demo(const DemoArgs& args) {
                                          {100 * s.median_reduction, 100 * s.p10_reduction},
                                          "",
                                          true,
-                                         2.0});
+                                         3.0});
+    tradeoff.x_max =
+        std::max(std::isnan(tradeoff.x_max) ? 0.0 : tradeoff.x_max, s.median_delay_s * 1.08 + 0.01);
+    tradeoff.y_min =
+        std::min(std::isnan(tradeoff.y_min) ? 100.0 : tradeoff.y_min, 100 * s.p10_reduction - 5);
   }
+  tradeoff.x_min = 0;
+  tradeoff.y_max = 100;
   tradeoff.width_px = 680;
   tradeoff.height_px = 420;
   auto summary_table = [&](const EvaluationResult& r) {

@@ -131,7 +131,8 @@ std::string render_svg(const Plot& plot) {
     if (s.dots) {
       svg += "<g fill=\"" + color + "\" fill-opacity=\"0.6\" clip-path=\"url(#" + clip + ")\">";
       for (std::size_t i = 0; i < n; ++i) {
-        svg += "<circle cx=\"" + num(px(s.x[i])) + "\" cy=\"" + num(py(s.y[i])) + "\" r=\"2.2\"/>";
+        svg += "<circle cx=\"" + num(px(s.x[i])) + "\" cy=\"" + num(py(s.y[i])) + "\" r=\"" +
+               num(1.5 * s.width) + "\"/>";
       }
       svg += "</g>\n";
     } else {

@@ -12,9 +12,9 @@ namespace settle::cli {
 struct PlotSeries {
   std::string label;
   std::vector<double> x, y;
-  std::string color;  // CSS colour; empty picks from the palette
-  bool dots = false;  // scatter instead of a line
-  double width = 1.5;
+  std::string color;   // CSS colour; empty picks from the palette
+  bool dots = false;   // scatter instead of a line
+  double width = 1.5;  // line width; a dot's radius is 1.5 times it
 };
 
 /// A plot: title, axis labels, series, optional fixed ranges (NaN = automatic).
