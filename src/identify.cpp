@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
+#include <limits>
 #include <numbers>
 
 #include "identify_detail.hpp"
@@ -448,7 +450,14 @@ Mode IdentifiedMode::mode() const {
 std::string IdentifiedMode::to_string() const {
   return "IdentifiedMode{" + fmt(frequency_hz) + ", " + fmt(damping_ratio) + ", " + fmt(amplitude) +
          ", " + fmt(phase_rad) + ", " + fmt(frequency_std_hz) + ", " + fmt(damping_std) + ", " +
-         fmt(amplitude_std) + ", " + fmt(snr_db) + "}";
+         fmt(amplitude_std) + ", " + fmt(snr_db) + ", " + fmt(displacement_amplitude) + ", " +
+         (dominant ? "true" : "false") + "}";
+}
+
+const IdentifiedMode* IdentifyResult::dominant() const {
+  for (const IdentifiedMode& m : modes)
+    if (m.dominant) return &m;
+  return nullptr;
 }
 
 std::string Segment::to_string() const {
@@ -509,6 +518,509 @@ double component_floor(const Component& c, double floor_std, double window_s, do
   return floor_std * std::sqrt(std::min(1.0, 2.0 * bandwidth_hz / rate_hz));
 }
 
+// ---- the start of the free decay ------------------------------------------------------------
+
+// The stretch of a record that is free decay, between the motions before and after it.
+struct DecayRegion {
+  std::size_t begin = 0;     // first sample of the quiet stretch
+  std::size_t end = 0;       // one past its last
+  std::size_t earliest = 0;  // the motion may have ended this early (the detector's reach)
+};
+
+// A robot's motion shows in its accelerometer as a slowly varying rigid-body acceleration
+// on which the vibration rides, while a free decay oscillates about a constant (gravity).
+// The motion is what a running mean over one period of the lowest resonance leaves: two
+// boxcars of one period (a triangle; response sinc²(f / f_low)) null that resonance and pass
+// any mode above it at no more than 4.7 % of its amplitude, while a motion slower than a third
+// of it passes at 74 % or more. Where the mean stays within max(5 noise std, 8 % of the largest
+// vibration) of its level at the end of the record, the arm is at rest; of the quiet stretches
+// at least two periods long, the decay is the one that vibrates most (a rest before the move
+// holds only noise). The lowest resonance is the lowest narrow spectral peak (half-power width
+// below half its frequency; a motion's spectrum is a broad lump). When the strongest peak is
+// broad the motion dominates, and the spectrum of the first difference, in which it is
+// suppressed by the square of its frequency, finds the resonances instead.
+DecayRegion find_decay_region(std::span<const double> u, double rate,
+                              const std::vector<detail::SpectralPeak>& peaks, double fmin_hz,
+                              double fmax_hz, double record_s) {
+  const DecayRegion whole{0, u.size(), 0};
+  const auto narrow = [](const detail::SpectralPeak& p) {
+    return p.width_hz < 0.5 * p.frequency_hz;
+  };
+  std::vector<detail::SpectralPeak> resonances = peaks;
+  if (resonances.empty() || !narrow(resonances.front()))
+    resonances = detail::spectral_peaks(u, rate, 1.5 / record_s, fmax_hz, true);
+  double f_low = std::numeric_limits<double>::infinity();
+  for (const auto& p : resonances)
+    if (narrow(p) && p.frequency_hz >= fmin_hz && p.frequency_hz <= fmax_hz)
+      f_low = std::min(f_low, p.frequency_hz);
+  if (!std::isfinite(f_low)) return whole;
+  const auto block = static_cast<std::size_t>(std::max(1.0, std::floor(rate / (32.0 * f_low))));
+  const double rate_b = rate / static_cast<double>(block);
+  const std::size_t n = u.size() / block;
+  const auto period = static_cast<std::size_t>(std::max(2.0, std::round(rate_b / f_low)));
+  if (n < 6 * period) return whole;
+  std::vector<double> ub(n);
+  for (std::size_t j = 0; j < n; ++j) {
+    double s = 0.0;
+    for (std::size_t k = 0; k < block; ++k) s += u[j * block + k];
+    ub[j] = s / static_cast<double>(block);
+  }
+  // Two running means by sliding sums; m[c] is centred on sample c, for c in [lo, hi].
+  const std::size_t len = period;
+  const auto inv = 1.0 / static_cast<double>(len);
+  std::vector<double> b1(n - len + 1), m(n, 0.0);
+  double acc = 0.0;
+  for (std::size_t j = 0; j < len; ++j) acc += ub[j];
+  for (std::size_t j = 0;; ++j) {
+    b1[j] = acc * inv;
+    if (j + len >= n) break;
+    acc += ub[j + len] - ub[j];
+  }
+  acc = 0.0;
+  for (std::size_t j = 0; j < len; ++j) acc += b1[j];
+  for (std::size_t j = 0;; ++j) {
+    m[j + len - 1] = acc * inv;
+    if (j + len >= b1.size()) break;
+    acc += b1[j + len] - b1[j];
+  }
+  const std::size_t lo = len - 1, hi = n - len;
+  const double level =
+      median_of(std::vector<double>(m.begin() + static_cast<std::ptrdiff_t>(lo + 2 * (hi - lo) / 3),
+                                    m.begin() + static_cast<std::ptrdiff_t>(hi + 1)));
+  // White noise through the triangle of 2L − 1 taps: Σk² ≈ 2 / (3L).
+  const double sigma_m =
+      detail::periodogram_noise_std(ub) * std::sqrt(2.0 / (3.0 * static_cast<double>(len)));
+  double vibration = 0.0;
+  for (std::size_t c = lo; c <= hi; ++c) vibration = std::max(vibration, std::abs(ub[c] - m[c]));
+  const double threshold = std::max(5.0 * sigma_m, 0.08 * vibration);
+  struct Run {
+    std::size_t begin, end;
+  };
+  std::vector<Run> runs;
+  for (std::size_t c = lo; c <= hi;) {
+    if (std::abs(m[c] - level) > threshold) {
+      ++c;
+      continue;
+    }
+    std::size_t e = c;
+    while (e <= hi && std::abs(m[e] - level) <= threshold) ++e;
+    // A stretch reaching an edge of the valid range reaches the record's end: nothing there
+    // says that the arm moved.
+    const Run r{c == lo ? 0 : c, e > hi ? n : e};
+    if (r.end - r.begin >= 2 * len) runs.push_back(r);
+    c = e;
+  }
+  if (runs.empty() || (runs.size() == 1 && runs[0].begin == 0 && runs[0].end == n)) return whole;
+  const Run* best = nullptr;
+  double best_energy = -1.0;
+  for (const Run& r : runs) {
+    double energy = 0.0;
+    for (std::size_t c = r.begin; c < std::min(r.end, r.begin + 4 * len); ++c) {
+      const double v = ub[c] - (c >= lo && c <= hi ? m[c] : level);
+      energy += v * v;
+    }
+    if (energy > best_energy) {
+      best_energy = energy;
+      best = &r;
+    }
+  }
+  DecayRegion out;
+  out.begin = best->begin * block;
+  out.end = best->end == n ? u.size() : best->end * block;
+  out.earliest = (best->begin - std::min(best->begin, len)) * block;
+  return out;
+}
+
+// Wilson–Hilferty approximation of the upper quantile of χ² with k degrees of freedom at
+// standard normal deviate z (3.09: 0.1 %; 2.33: 1 %); within 1 % of the exact one for k ≥ 2.
+double chi2_quantile(double k, double z) {
+  const double a = 2.0 / (9.0 * k);
+  return k * std::pow(1.0 - a + z * std::sqrt(a), 3.0);
+}
+
+// How far before the window's start the fitted model still explains the record. Filtered
+// samples are formed backwards from the start (same filter, same phase) and their residuals
+// against the model tested in blocks of a quarter period of the slowest fitted oscillation: the
+// first block whose residual power exceeds the fit's residual variance by its 0.1 % χ² point
+// ends the extension (a motion, an impact, the rest before it). Returns the number of input
+// samples the start moves back, a multiple of the decimation factor, never below `earliest`.
+std::size_t extend_back(std::span<const double> u0, std::size_t skip, std::size_t earliest,
+                        const Decimator& dec, double offset0, const ModelFit& fit, double rate) {
+  if (skip <= earliest || fit.components.empty() || !(fit.noise_var > 0.0)) return 0;
+  double omega_min = std::numeric_limits<double>::infinity();
+  for (const Component& c : fit.components) omega_min = std::min(omega_min, c.omega);
+  const std::size_t factor = dec.factor;
+  const double grid_rate = rate / static_cast<double>(factor);
+  const auto block =
+      static_cast<std::size_t>(std::clamp(std::ceil(0.5 * kPi * grid_rate / omega_min), 3.0, 1e6));
+  const double limit = chi2_quantile(static_cast<double>(block), 3.09);
+  const double delay = static_cast<double>(dec.delay());
+  std::size_t moved = 0;
+  for (;;) {
+    const std::size_t j0 = moved / factor;
+    double q = 0.0;
+    bool inside = true;
+    for (std::size_t k = 1; k <= block && inside; ++k) {
+      const std::size_t back = (j0 + k) * factor;
+      if (back > skip - earliest || skip - back + dec.taps.size() > u0.size()) {
+        inside = false;
+        break;
+      }
+      const std::size_t begin = skip - back;
+      double y = 0.0;
+      for (std::size_t m = 0; m < dec.taps.size(); ++m) y += dec.taps[m] * u0[begin + m];
+      const double tau = (delay - static_cast<double>(back)) / rate;
+      double model = fit.offset;
+      for (const Component& c : fit.components)
+        model += std::exp(-c.sigma * tau) *
+                 (c.a * std::cos(c.omega * tau) + c.b * std::sin(c.omega * tau));
+      const double r = y - offset0 - model;
+      q += r * r / fit.noise_var;
+    }
+    if (!inside || q > limit) break;
+    moved = (j0 + block) * factor;
+  }
+  return moved;
+}
+
+// The components re-referenced to a start `shift_s` earlier: Re(C e^{λτ}) = Re(C' e^{λτ'}),
+// τ' = τ + shift, C' = C e^{−λ shift}.
+std::vector<Component> shifted(std::vector<Component> comps, double shift_s) {
+  for (Component& c : comps) {
+    const std::complex<double> lambda(-c.sigma, c.omega);
+    const std::complex<double> amp = std::complex<double>(c.a, -c.b) * std::exp(-lambda * shift_s);
+    c.a = amp.real();
+    c.b = -amp.imag();
+  }
+  return comps;
+}
+
+// ---- uncertainty beyond the noise -----------------------------------------------------------
+
+// Whether a line (angular frequency ω, decay rate σ, energy e) belongs to a stronger one of
+// one resonance in what is reported: within the wider line's half-power width plus the
+// Rayleigh resolution π/T, or within 5 % in frequency while carrying under a tenth of its
+// energy. A drifting real mode is fitted as a cluster of such components (kept in the fit,
+// where they explain the decay); to a shaper they are one mode.
+bool part_of(double omega, double sigma, double energy, double strong_omega, double strong_sigma,
+             double strong_energy, double window_s) {
+  const double d = std::abs(omega - strong_omega);
+  return d < std::max(sigma, strong_sigma) + kPi / window_s ||
+         (d < 0.05 * strong_omega && energy < 0.1 * strong_energy);
+}
+
+// Frequency [Hz] and damping ratio of a component with their standard deviations from a 4 × 4
+// covariance block over (σ, ω, a, b) (delta method, as to_mode()).
+struct PoleEstimate {
+  double frequency_hz = 0.0, frequency_std_hz = 0.0, damping = 0.0, damping_std = 0.0;
+};
+PoleEstimate pole_estimate(const Component& c, const Eigen::Matrix4d& cov) {
+  PoleEstimate p;
+  const double wn = std::hypot(c.sigma, c.omega);
+  p.frequency_hz = wn / (2.0 * kPi);
+  p.damping = c.sigma / wn;
+  const auto spread = [&](double gs, double gw) {
+    const double v = gs * gs * cov(0, 0) + 2.0 * gs * gw * cov(0, 1) + gw * gw * cov(1, 1);
+    return std::isfinite(v) ? std::sqrt(std::max(0.0, v)) : std::numeric_limits<double>::infinity();
+  };
+  p.frequency_std_hz = spread(c.sigma / wn / (2.0 * kPi), c.omega / wn / (2.0 * kPi));
+  p.damping_std = spread(c.omega * c.omega / (wn * wn * wn), -c.sigma * c.omega / (wn * wn * wn));
+  return p;
+}
+
+// Variance of a mode's frequency [Hz²] and damping ratio that the noise does not explain.
+struct Drift {
+  double frequency_var = 0.0;
+  double damping_var = 0.0;
+};
+
+// Random-effects excess variance of estimates `x` with variances `v` (the between-part
+// variance of DerSimonian & Laird 1986, Controlled Clinical Trials 7:177): 0 unless the
+// scatter's χ² about the weighted mean exceeds its 0.1 % point.
+double excess_variance(const std::vector<double>& x, const std::vector<double>& v) {
+  if (x.size() < 2) return 0.0;
+  double sw = 0.0, sw2 = 0.0, swx = 0.0;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const double w = 1.0 / v[i];
+    sw += w;
+    sw2 += w * w;
+    swx += w * x[i];
+  }
+  const double mean = swx / sw;
+  double q = 0.0;
+  for (std::size_t i = 0; i < x.size(); ++i) q += (x[i] - mean) * (x[i] - mean) / v[i];
+  const double dof = static_cast<double>(x.size() - 1);
+  // χ² 0.1 % points for 1 … 3 degrees of freedom (the approximation is poor below 2): a
+  // strict test, so that a constant mode is inflated in one record in a thousand, while the
+  // drift of a real structure exceeds it by orders of magnitude.
+  const double critical = dof < 1.5 ? 10.83 : (dof < 2.5 ? 13.82 : chi2_quantile(dof, 3.09));
+  if (q <= critical) return 0.0;
+  // The spread of the parts' values beyond their noise, unweighted: the precision-weighted
+  // estimator (q − dof) / (Σw − Σw²/Σw) of the same paper follows the most precise parts and,
+  // with four parts of very unequal precision, underestimates a drift several-fold.
+  double m = 0.0, vm = 0.0;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    m += x[i];
+    vm += v[i];
+  }
+  m /= static_cast<double>(x.size());
+  vm /= static_cast<double>(x.size());
+  double var = 0.0;
+  for (double xi : x) var += (xi - m) * (xi - m);
+  var /= dof;
+  return std::max(var - vm, (q - dof) / (sw - sw2 / sw));
+}
+
+// How much the modes vary over the window. The window is cut into equal parts (at most four)
+// that each hold at least four cycles of the slowest decaying component and resolve the closest
+// pair (2/Δf); the model is refitted on each part, and for every component significant there
+// (energy above the significance threshold times the noise floor's variance)
+// the scatter of its frequency and damping over the parts is set against their noise standard
+// deviations. A mode whose frequency and damping drift with its amplitude (every real
+// structure's do) scatters more than the noise allows: the excess is the spread of the mode
+// over the window, which the reported standard deviation must include for independent parts of
+// one record to agree, and for a shaper built from f ± 2σ to cover the decay it was measured on.
+std::vector<Drift> drift_of(const Samples& s, const ModelFit& fit, double threshold,
+                            double floor_var, double noise_correction) {
+  std::vector<Drift> out(fit.components.size());
+  if (!s.uniform || fit.components.empty()) return out;
+  const double duration = s.tau.back() - s.tau.front();
+  // One component per resonance (the most energetic; the others of a cluster are reported as
+  // part of it): refitting a cluster of near-coincident components on a part would be
+  // ill-conditioned, and its spacing would ask for parts longer than the window.
+  std::vector<std::size_t> order(fit.components.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::vector<double> energy(order.size());
+  for (std::size_t k = 0; k < order.size(); ++k)
+    energy[k] = detail::component_energy(s, fit.components[k]);
+  std::sort(order.begin(), order.end(),
+            [&](std::size_t a, std::size_t b) { return energy[a] > energy[b]; });
+  std::vector<bool> main(fit.components.size(), false);
+  for (std::size_t k : order) {
+    const Component& c = fit.components[k];
+    if (!(c.sigma > 0.0)) continue;
+    bool part = false;
+    for (std::size_t j = 0; j < main.size(); ++j) {
+      const Component& m = fit.components[j];
+      part = part || (main[j] &&
+                      part_of(c.omega, c.sigma, energy[k], m.omega, m.sigma, energy[j], duration));
+    }
+    main[k] = !part;
+  }
+  std::vector<double> freqs;
+  for (std::size_t k = 0; k < main.size(); ++k)
+    if (main[k]) freqs.push_back(fit.components[k].omega / (2.0 * kPi));
+  if (freqs.empty()) return out;
+  std::sort(freqs.begin(), freqs.end());
+  double gap = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 1; i < freqs.size(); ++i) gap = std::min(gap, freqs[i] - freqs[i - 1]);
+  const double part_s = std::max(4.0 / freqs.front(), std::isfinite(gap) ? 2.0 / gap : 0.0);
+  std::size_t parts = std::min<std::size_t>(4, static_cast<std::size_t>(duration / part_s));
+  const std::size_t params = 1 + 4 * freqs.size();
+  while (parts >= 2 && s.size() / parts < 12 * params) --parts;
+  if (parts < 2) return out;
+  std::vector<std::vector<double>> fx(fit.components.size()), fv(fit.components.size()),
+      zx(fit.components.size()), zv(fit.components.size());
+  for (std::size_t p = 0; p < parts; ++p) {
+    const std::size_t i0 = p * s.size() / parts, i1 = (p + 1) * s.size() / parts;
+    Samples seg;
+    seg.rate_hz = s.rate_hz;
+    const double tau0 = s.tau[i0];
+    for (std::size_t i = i0; i < i1; ++i) {
+      seg.tau.push_back(s.tau[i] - tau0);
+      seg.y.push_back(s.y[i]);
+    }
+    const std::vector<Component> here = shifted(fit.components, -tau0);
+    std::vector<Component> kept;
+    std::vector<std::size_t> index;
+    for (std::size_t k = 0; k < here.size(); ++k) {
+      if (main[k] && detail::component_energy(seg, here[k]) >= threshold * floor_var) {
+        kept.push_back(here[k]);
+        index.push_back(k);
+      }
+    }
+    if (kept.empty()) continue;
+    const ModelFit f = detail::nonlinear_fit(seg, kept, fit.offset, 30);
+    const Eigen::MatrixXd cov =
+        detail::model_covariance(seg, f.offset, f.components, std::max(f.noise_var, 1e-300));
+    if (cov.size() == 0) continue;
+    for (std::size_t j = 0; j < kept.size(); ++j) {
+      const Component& c = f.components[j];
+      const Component& g = fit.components[index[j]];
+      // A part whose fit wandered off to another line says nothing about this one.
+      if (!(c.sigma > -0.5 * g.sigma - 1.0) || std::abs(c.omega - g.omega) > 0.1 * g.omega)
+        continue;
+      const PoleEstimate e =
+          pole_estimate(c, cov.block<4, 4>(1 + 4 * static_cast<Eigen::Index>(j),
+                                           1 + 4 * static_cast<Eigen::Index>(j)) *
+                               noise_correction);
+      if (!(e.frequency_std_hz > 0.0) || !std::isfinite(e.frequency_std_hz) ||
+          !(e.damping_std > 0.0) || !std::isfinite(e.damping_std))
+        continue;
+      fx[index[j]].push_back(e.frequency_hz);
+      fv[index[j]].push_back(e.frequency_std_hz * e.frequency_std_hz);
+      zx[index[j]].push_back(e.damping);
+      zv[index[j]].push_back(e.damping_std * e.damping_std);
+    }
+  }
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    out[k].frequency_var = excess_variance(fx[k], fv[k]);
+    out[k].damping_var = excess_variance(zx[k], zv[k]);
+  }
+  return out;
+}
+
+// ---- the peak methods, one mode at a time ---------------------------------------------------
+
+// The importance of a mode to a shaper: its displacement amplitude, the acceleration amplitude
+// over ω_n². What a robot's end-effector overshoots by is the displacement; a high mode carries
+// a large acceleration for a tiny motion.
+double displacement_of(double amplitude, double frequency_hz) {
+  const double wn = 2.0 * kPi * frequency_hz;
+  return amplitude / (wn * wn);
+}
+
+// The peak methods read one oscillation at a time. Each spectral peak of the window (the most
+// important by displacement first) is isolated by a linear-phase band-pass whose cut-offs lie
+// halfway to the neighbouring peaks (50 dB stopbands, transitions 60 % of the nearer gap): an
+// FIR maps e^{λt} to H(λ) e^{λt} exactly once its support lies inside the decay, so the
+// isolated oscillation keeps the mode's frequency and damping, and its amplitude is H(λ)
+// times the mode's. A mode whose neighbour is too close for such a filter to fit in half the
+// window cannot be read by its peaks; the reason goes to `note`. The components come back in
+// the frame of `grid`, with a block-diagonal covariance (offset first).
+ModelFit peak_method_modes(const Samples& grid, IdentifyMethod method, std::size_t wanted,
+                           double fmin_hz, double fmax_hz, double threshold, double noise_floor_var,
+                           std::string& note) {
+  ModelFit out;
+  const double duration = grid.tau.back() - grid.tau.front();
+  const auto peaks =
+      detail::spectral_peaks(grid.y, grid.rate_hz, 1.5 / duration, 0.45 * grid.rate_hz);
+  std::vector<detail::SpectralPeak> candidates;
+  for (const auto& p : peaks)
+    if (p.frequency_hz >= fmin_hz && p.frequency_hz <= fmax_hz && p.relative_amplitude >= 0.03)
+      candidates.push_back(p);
+  std::sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) {
+    return displacement_of(a.relative_amplitude, a.frequency_hz) >
+           displacement_of(b.relative_amplitude, b.frequency_hz);
+  });
+  const std::size_t count = std::min<std::size_t>(candidates.size(), wanted > 0 ? wanted : 8);
+  const double noise = detail::periodogram_noise_std(grid.y);
+  std::vector<Eigen::Matrix4d> blocks;
+  for (std::size_t i = 0; i < count; ++i) {
+    const double f = candidates[i].frequency_hz;
+    const double own = std::max(candidates[i].width_hz, 1.0 / duration);
+    double found_below = 0.0, found_above = 0.0;
+    for (const auto& p : peaks) {
+      if (p.relative_amplitude < 0.01 || std::abs(p.frequency_hz - f) <= own) continue;
+      if (p.frequency_hz < f) found_below = std::max(found_below, p.frequency_hz);
+      if (p.frequency_hz > f && (found_above == 0.0 || p.frequency_hz < found_above))
+        found_above = p.frequency_hz;
+    }
+    // Where the window is long enough, the band also stops short of the harmonics (2f: a real
+    // structure's decay is not a pure sinusoid, and a harmonic 30 dB down, invisible next to
+    // a stronger mode, still flattens the peaks) and of f/2.
+    double below = 0.0, above = 0.0, gap = 0.0;
+    Decimator bp;
+    for (const bool harmonics : {true, false}) {
+      below = harmonics ? std::max(found_below, 0.5 * f) : found_below;
+      above =
+          harmonics ? (found_above > 0.0 ? std::min(found_above, 2.0 * f) : 2.0 * f) : found_above;
+      gap = std::numeric_limits<double>::infinity();
+      if (below > 0.0) gap = std::min(gap, f - below);
+      if (above > 0.0) gap = std::min(gap, above - f);
+      bp = std::isfinite(gap)
+               ? detail::design_bandpass(grid.rate_hz, below > 0.0 ? 0.5 * (below + f) : 0.0,
+                                         above > 0.0 ? 0.5 * (f + above) : 0.0, 0.6 * gap)
+               : detail::design_bandpass(grid.rate_hz, 0.0, 0.0, 1.0);
+      if (!harmonics || 4 * bp.taps.size() <= grid.size()) break;
+    }
+    if (2 * bp.taps.size() > grid.size()) {
+      const double neighbour =
+          (above == 0.0 || (below > 0.0 && f - below < above - f)) ? below : above;
+      note += std::string(note.empty() ? "" : "; ") + "the peaks of the mode near " + fmt(f) +
+              " Hz cannot be read apart from its neighbour at " + fmt(neighbour) +
+              " Hz in a window of " + fmt(duration) + " s (separating them needs " +
+              fmt(2.0 * static_cast<double>(bp.taps.size()) / grid.rate_hz) +
+              " s); the model-based methods (auto, nls) resolve it";
+      continue;
+    }
+    // The isolated oscillation is band-limited below the upper cut-off: kept at about 16
+    // samples per cycle (a peak's parabola through three samples of a heavily oversampled
+    // cycle would follow the noise, not the peak).
+    std::size_t stride = 1;
+    if (above > 0.0) {
+      const double top = 0.5 * (f + above) + 0.3 * gap;
+      stride = static_cast<std::size_t>(std::max(
+          1.0, std::floor(std::min(grid.rate_hz / (16.0 * f), grid.rate_hz / (2.0 * top)))));
+    }
+    Samples iso;
+    iso.rate_hz = grid.rate_hz / static_cast<double>(stride);
+    double tap_energy = 0.0;
+    for (double h : bp.taps) tap_energy += h * h;
+    for (std::size_t j = 0; j + bp.taps.size() <= grid.size(); j += stride) {
+      double v = 0.0;
+      for (std::size_t m = 0; m < bp.taps.size(); ++m) v += bp.taps[m] * grid.y[j + m];
+      iso.y.push_back(v);
+      iso.tau.push_back(grid.tau[j + bp.delay()]);
+    }
+    const double iso_noise = noise * std::sqrt(tap_energy);
+    ModelFit f1 = method == IdentifyMethod::log_decrement ? detail::log_decrement(iso, iso_noise)
+                                                          : detail::two_peak(iso, iso_noise);
+    if (f1.components.empty()) {
+      note += std::string(note.empty() ? "" : "; ") + "the oscillation near " + fmt(f) +
+              " Hz has too few clean peaks above the noise for the " +
+              std::string(to_string(method)) + " method";
+      continue;
+    }
+    Component c = f1.components.front();
+    if (std::abs(c.omega / (2.0 * kPi) - f) > std::max(0.1 * f, 3.0 * own)) {
+      note += std::string(note.empty() ? "" : "; ") + "the peaks near " + fmt(f) +
+              " Hz do not follow one oscillation (they read " + fmt(c.omega / (2.0 * kPi)) + " Hz)";
+      continue;
+    }
+    const std::complex<double> g = bp.gain({-c.sigma, c.omega});
+    const std::complex<double> amp = std::complex<double>(c.a, -c.b) / g;
+    c.a = amp.real();
+    c.b = -amp.imag();
+    if (!(detail::component_energy(grid, c) >=
+          threshold * std::max(noise * noise, noise_floor_var)))
+      continue;
+    Eigen::Matrix4d b = f1.covariance.size() ? Eigen::Matrix4d(f1.covariance.block<4, 4>(1, 1))
+                                             : Eigen::Matrix4d::Zero();
+    b.block<2, 2>(2, 2) /= std::norm(g);
+    b.block<2, 2>(0, 2) /= std::abs(g);
+    b.block<2, 2>(2, 0) /= std::abs(g);
+    out.components.push_back(c);
+    blocks.push_back(b);
+  }
+  if (out.components.empty()) return out;
+  // The offset: what the chosen oscillations leave on average.
+  const std::vector<double> r = detail::residuals(grid, 0.0, out.components);
+  double mean = 0.0, rss = 0.0;
+  for (double v : r) mean += v;
+  mean /= static_cast<double>(r.size());
+  for (double v : r) rss += (v - mean) * (v - mean);
+  out.offset = mean;
+  out.rss = rss;
+  out.noise_var = std::max(rss / std::max(1.0, static_cast<double>(r.size()) - 1.0 -
+                                                   4.0 * static_cast<double>(blocks.size())),
+                           noise_floor_var);
+  const auto k = static_cast<Eigen::Index>(blocks.size());
+  out.covariance = Eigen::MatrixXd::Zero(1 + 4 * k, 1 + 4 * k);
+  out.covariance(0, 0) = out.noise_var / static_cast<double>(r.size());
+  for (Eigen::Index i = 0; i < k; ++i)
+    out.covariance.block<4, 4>(1 + 4 * i, 1 + 4 * i) = blocks[static_cast<std::size_t>(i)];
+  out.order = 2 * blocks.size();
+  return out;
+}
+
+// A mode's energy in a window much longer than its decay, ∝ A² / σ: which of two components of
+// one resonance is its main part.
+double line_energy(const IdentifiedMode& m) {
+  const double sigma = std::max(m.damping_ratio, 1e-6) * 2.0 * kPi * m.frequency_hz;
+  return m.amplitude * m.amplitude / sigma;
+}
+
 IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
                              const IdentifyOptions& options) {
   const std::size_t n = x.size();
@@ -524,7 +1036,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
 
   // 1. The part of the record the options allow; nothing to do if it does not vary.
   const std::size_t b0 = options.start_s ? t.index_at(*options.start_s) : 0;
-  const std::size_t e0 = options.end_s ? std::min(n, t.index_at(*options.end_s) + 1) : n;
+  std::size_t e0 = options.end_s ? std::min(n, t.index_at(*options.end_s) + 1) : n;
   if (e0 <= b0 + 1) {
     throw InvalidArgument("the window " + fmt(options.start_s.value_or(t.front())) + " .. " +
                           fmt(options.end_s.value_or(t.back())) +
@@ -581,27 +1093,62 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     result.resampled = true;
   }
   result.sample_rate_hz = rate;
-  const double offset0 = sampled_median(u0);
-
-  // 4. Band: the given one, or up to the highest spectral peak that clears the noise and lies
-  //    within −30 dB of the strongest (the N strongest with `modes` = N); a short-lived mode's
-  //    peak is lower than its amplitude suggests by its decay time, hence the wide margin. The
-  //    record is band-limited to 1.25 times that and decimated to samples_per_cycle samples per
-  //    cycle of it, by a linear-phase FIR whose edges are discarded: an FIR maps e^{λt} to H(λ)
-  //    e^{λt} exactly once its support lies inside the decay, so frequency and damping pass
-  //    untouched and the amplitude is corrected by H(λ) (a forward–backward IIR would leave
-  //    start-up transients that decay only slowly).
-  const double record_s = static_cast<double>(u0.size() - 1) / rate;
   const double fmin = options.band_hz ? options.band_hz->low : 0.0;
+  const double fmax_search =
+      options.band_hz ? std::min(options.band_hz->high, 0.45 * rate) : 0.45 * rate;
+
+  // 4. The free decay between motions, unless the start is given: the stretch where the
+  //    record's slowly varying part (the arm's rigid-body acceleration) rests, after the motion
+  //    before it and up to the next (find_decay_region). The start is then searched inside it
+  //    (5.) and moved back as far as the fitted model explains the record (7.).
+  std::vector<detail::SpectralPeak> peaks = detail::spectral_peaks(
+      u0, rate, 1.5 / (static_cast<double>(u0.size() - 1) / rate), 0.45 * rate);
+  std::size_t base = 0, earliest = 0;
+  if (!options.start_s) {
+    const DecayRegion region = find_decay_region(u0, rate, peaks, fmin, fmax_search,
+                                                 static_cast<double>(u0.size() - 1) / rate);
+    if (region.end - region.begin >= 16 && (region.begin > 0 || region.end < u0.size())) {
+      if (region.end < u0.size()) {
+        e0 = uniform
+                 ? first + region.end
+                 : std::min(e0, t.index_at(t[first] + static_cast<double>(region.end) / rate) + 1);
+        u0 = u0.first(region.end);
+      }
+      base = region.begin;
+      earliest = region.earliest;
+      peaks = detail::spectral_peaks(u0.subspan(base), rate,
+                                     1.5 / (static_cast<double>(u0.size() - base - 1) / rate),
+                                     0.45 * rate);
+    }
+  }
+  const std::span<const double> ud = u0.subspan(base);
+  const double offset0 = sampled_median(ud);
+
+  // 5. Band: the given one, or up to the highest spectral peak that clears the noise and lies
+  //    within −30 dB of the strongest (the N most important by displacement with `modes` = N);
+  //    a short-lived mode's peak is lower than its amplitude suggests by its decay time, hence
+  //    the wide margin. The record is band-limited to 1.25 times that and decimated to
+  //    samples_per_cycle samples per cycle of it, by a linear-phase FIR whose edges are
+  //    discarded: an FIR maps e^{λt} to H(λ) e^{λt} exactly once its support lies inside the
+  //    decay, so frequency and damping pass untouched and the amplitude is corrected by H(λ)
+  //    (a forward–backward IIR would leave start-up transients that decay only slowly).
+  const double record_s = static_cast<double>(ud.size() - 1) / rate;
   double f_high = 0.0;
-  const auto peaks = detail::spectral_peaks(u0, rate, 1.5 / record_s, 0.45 * rate);
   if (options.band_hz) {
     f_high = std::min(options.band_hz->high, 0.45 * rate);
   } else {
-    for (std::size_t i = 0; i < peaks.size(); ++i) {
-      const bool wanted =
-          options.modes > 0 ? i < options.modes : peaks[i].relative_amplitude >= 0.03;
-      if (wanted) f_high = std::max(f_high, peaks[i].frequency_hz);
+    std::vector<detail::SpectralPeak> ranked = peaks;
+    if (options.modes > 0) {
+      std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) {
+        return displacement_of(a.relative_amplitude, a.frequency_hz) >
+               displacement_of(b.relative_amplitude, b.frequency_hz);
+      });
+    }
+    for (std::size_t i = 0; i < ranked.size(); ++i) {
+      const bool wanted = options.modes > 0
+                              ? i < options.modes && ranked[i].relative_amplitude >= 0.001
+                              : ranked[i].relative_amplitude >= 0.03;
+      if (wanted) f_high = std::max(f_high, ranked[i].frequency_hz);
     }
     if (f_high <= 0.0) f_high = 0.45 * rate;
   }
@@ -615,43 +1162,26 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     }
   }
   auto factor = static_cast<std::size_t>(std::floor(rate / (options.samples_per_cycle * f_high)));
-  // The peak methods see one mode only: when the spectrum shows another above the band, the
-  // filter's stopband starts just below it (the default transition band would let it
-  // through, harmless to a model that fits it, fatal to peak picking).
-  double stopband = 0.0;
-  if (options.method == IdentifyMethod::log_decrement ||
-      options.method == IdentifyMethod::two_peak) {
-    for (const auto& p : peaks)
-      if (p.frequency_hz > 1.05 * passband && (stopband == 0.0 || p.frequency_hz < stopband))
-        stopband = p.frequency_hz;
-    stopband = stopband > 0.0 ? std::max(0.9 * stopband, 1.2 * passband) : 0.0;
-  }
   auto design = [&] {
     if (factor < 2) factor = 1;
-    return detail::design_decimator(rate, factor, passband, stopband);
+    return detail::design_decimator(rate, factor, passband);
   };
   Decimator dec = design();
-  if (stopband > 0.0 && 2 * dec.taps.size() > u0.size()) {
-    stopband = 0.0;  // a sharp filter longer than half the record would eat the decay
-    dec = design();
-  }
-  while (factor >= 2 && dec.taps.size() + 12 * factor > u0.size()) {
+  while (factor >= 2 && dec.taps.size() + 12 * factor > ud.size()) {
     factor /= 2;
     dec = design();
   }
 
-  // 5. Start of the decay, unless given: where the envelope of the band-limited signal first
-  //    reaches 80 % of its largest value (the decay after the largest motion). The envelope
-  //    is √(y² + (y'/ω)²) at the dominant frequency, so the start does not wait up to a
-  //    quarter cycle for the signal to swing out; a decay that starts with the record starts
-  //    at its first sample.
-  std::size_t skip = 0;
+  // 6. Start of the decay inside the quiet stretch, unless given: where the envelope of the
+  //    band-limited signal first reaches 80 % of its largest value (an impact from rest, a
+  //    stretch that begins while the motion's last vibration swings out). The envelope is
+  //    √(y² + (y'/ω)²) at the dominant frequency, so the start does not wait up to a quarter
+  //    cycle for the signal to swing out; a decay that starts with the stretch starts at its
+  //    first sample.
+  std::size_t skip = base;
   if (!options.start_s) {
-    // Always with the short default filter: a sharp one would blur the start.
-    const Decimator probe = stopband > 0.0 ? detail::design_decimator(rate, factor, passband) : dec;
-    const std::vector<double> smooth = probe.taps.size() > 1
-                                           ? detail::decimate(u0, probe)
-                                           : std::vector<double>(u0.begin(), u0.end());
+    const std::vector<double> smooth =
+        dec.taps.size() > 1 ? detail::decimate(ud, dec) : std::vector<double>(ud.begin(), ud.end());
     const double step_rate = rate / static_cast<double>(factor);
     const double w = 2.0 * kPi * (f_dominant > 0.0 ? f_dominant : f_high);
     std::vector<double> envelope(smooth.size());
@@ -670,68 +1200,91 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
       envelope[j] = dec.taps.size() > 1 ? std::hypot(smooth[j] - offset0, slope / w)
                                         : std::abs(smooth[j] - offset0);
     }
-    const double peak = *std::max_element(envelope.begin(), envelope.end());
-    std::size_t j = 0;
-    while (j + 1 < envelope.size() && envelope[j] < 0.8 * peak) ++j;
-    skip = j == 0 ? 0 : j * factor + probe.delay();
+    if (!envelope.empty()) {
+      const double peak = *std::max_element(envelope.begin(), envelope.end());
+      std::size_t j = 0;
+      while (j + 1 < envelope.size() && envelope[j] < 0.8 * peak) ++j;
+      skip = base + (j == 0 ? 0 : j * factor + dec.delay());
+    }
   }
   // A start that leaves too little to fit (the envelope of pure noise peaks anywhere) falls
-  // back to the beginning: the fit then finds whatever there is, or nothing.
-  if (u0.size() < skip + std::max<std::size_t>(64, dec.taps.size() + 12 * factor)) skip = 0;
-  const std::span<const double> u = u0.subspan(std::min(skip, u0.size()));
-  const double t0 = t[first] + static_cast<double>(skip) / rate;
-  const std::size_t start = uniform ? first + skip : std::min(t.index_at(t0 - 1e-9 / rate), e0 - 1);
-  if (u.size() < 16) return too_short(start, e0);
-  while (factor >= 2 && dec.taps.size() + 12 * factor > u.size()) {
+  // back to the beginning of the stretch: the fit then finds whatever there is, or nothing.
+  if (u0.size() < skip + std::max<std::size_t>(64, dec.taps.size() + 12 * factor)) skip = base;
+  if (u0.size() < skip + 16) {
+    const std::size_t at =
+        uniform ? first + skip
+                : std::min(t.index_at(t[first] + static_cast<double>(skip) / rate), e0 - 1);
+    return too_short(at, e0);
+  }
+  while (factor >= 2 && dec.taps.size() + 12 * factor > u0.size() - skip) {
     factor /= 2;
     dec = design();
   }
   result.decimation = factor;
-
-  // 6. The samples the estimators see (τ relative to t0): decimated, offset removed. The
-  //    nonlinear fit uses the actual stamps when nothing is filtered.
-  Samples grid;
-  grid.rate_hz = rate / static_cast<double>(factor);
-  grid.y = dec.taps.size() > 1 ? detail::decimate(u, dec) : std::vector<double>(u.begin(), u.end());
-  for (double& v : grid.y) v -= offset0;
-  for (std::size_t j = 0; j < grid.y.size(); ++j)
-    grid.tau.push_back((static_cast<double>(j * factor) + static_cast<double>(dec.delay())) / rate);
-  Samples fitted = grid;
-  if (!uniform && dec.taps.size() == 1) {
-    fitted.uniform = false;
-    fitted.tau.clear();
-    fitted.y.clear();
-    for (std::size_t i = start; i < e0; ++i) {
-      fitted.tau.push_back(t[i] - t0);
-      fitted.y.push_back(x[i] - offset0);
-    }
-  }
-  result.fit_sample_rate_hz = grid.rate_hz;
   double tap_energy = 0.0;
   for (double h : dec.taps) tap_energy += h * h;
-  double mean_square = 0.0;
-  for (double v : fitted.y) mean_square += v * v;
-  mean_square /= static_cast<double>(fitted.size());
-  // Below this the residual cannot be: quantisation noise, and a 120 dB dynamic range.
-  const double noise_floor_var =
-      std::max(result.quantum * result.quantum / 12.0 * tap_energy, 1e-12 * mean_square);
 
-  // 7. Estimate; end the window where the envelope meets the noise floor; refit.
+  // 7. The samples the estimators see (τ relative to t0): decimated, offset removed. The
+  //    nonlinear fit uses the actual stamps when nothing is filtered.
+  Samples grid, fitted;
+  double t0 = 0.0;
+  std::size_t start = 0, end = e0;
+  double noise_floor_var = 0.0;
+  const auto build = [&] {
+    const std::span<const double> u = u0.subspan(skip);
+    t0 = t[first] + static_cast<double>(skip) / rate;
+    start = uniform ? first + skip : std::min(t.index_at(t0 - 1e-9 / rate), e0 - 1);
+    end = e0;
+    grid = {};
+    grid.rate_hz = rate / static_cast<double>(factor);
+    grid.y =
+        dec.taps.size() > 1 ? detail::decimate(u, dec) : std::vector<double>(u.begin(), u.end());
+    for (double& v : grid.y) v -= offset0;
+    for (std::size_t j = 0; j < grid.y.size(); ++j)
+      grid.tau.push_back((static_cast<double>(j * factor) + static_cast<double>(dec.delay())) /
+                         rate);
+    fitted = grid;
+    if (!uniform && dec.taps.size() == 1) {
+      fitted.uniform = false;
+      fitted.tau.clear();
+      fitted.y.clear();
+      for (std::size_t i = start; i < e0; ++i) {
+        fitted.tau.push_back(t[i] - t0);
+        fitted.y.push_back(x[i] - offset0);
+      }
+    }
+    double mean_square = 0.0;
+    for (double v : fitted.y) mean_square += v * v;
+    mean_square /= static_cast<double>(std::max<std::size_t>(1, fitted.size()));
+    // Below this the residual cannot be: quantisation noise, and a 120 dB dynamic range.
+    noise_floor_var =
+        std::max(result.quantum * result.quantum / 12.0 * tap_energy, 1e-12 * mean_square);
+  };
+  build();
+  result.fit_sample_rate_hz = grid.rate_hz;
+
+  // 8. Estimate; move the start back as far as the model explains the record; end the window
+  //    where the envelope meets the noise floor; refit.
   const bool model_based = options.method == IdentifyMethod::automatic ||
                            options.method == IdentifyMethod::nls ||
                            options.method == IdentifyMethod::matrix_pencil;
+  const bool peak_method = !model_based;
   ModelFit fit;
   std::vector<Component> seeds;
   std::size_t order = 0;
   double floor_std = 0.0;
-  std::size_t end = e0;
-  for (int pass = 0; pass < 3; ++pass) {
-    if (fitted.size() < 12) return too_short(start, end);
+  std::string peak_note;
+  bool extended = false;
+  const auto threshold_of = [](std::size_t samples) {
     // Significance: a component must carry this many times the noise variance in energy.
     // A component fitted to white noise collects about 2 ln N (the largest of N periodogram
     // ordinates, with damping as a further free parameter), so 2 ln N + 20 keeps false
     // modes out (none in the white-noise tests) while a mode at 0 dB SNR passes easily.
-    const double threshold = 2.0 * std::log(static_cast<double>(fitted.size())) + 20.0;
+    return 2.0 * std::log(static_cast<double>(samples)) + 20.0;
+  };
+  for (int pass = 0; pass < 4; ++pass) {
+    if (fitted.size() < 12) return too_short(start, end);
+    const double threshold = threshold_of(fitted.size());
     switch (options.method) {
       case IdentifyMethod::automatic:
       case IdentifyMethod::matrix_pencil:
@@ -765,19 +1318,36 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
         fit = fit_and_prune(fitted, seeds, fit.offset, true, threshold, noise_floor_var);
         break;
       case IdentifyMethod::log_decrement:
-      case IdentifyMethod::two_peak: {
-        const double noise = detail::periodogram_noise_std(grid.y);
-        fit = options.method == IdentifyMethod::log_decrement ? detail::log_decrement(grid, noise)
-                                                              : detail::two_peak(grid, noise);
-        // The same significance test as for the other estimators: peaks picked out of noise
-        // are no mode.
-        if (!fit.components.empty() && !(detail::component_energy(grid, fit.components.front()) >=
-                                         threshold * std::max(fit.noise_var, noise_floor_var))) {
-          fit.components.clear();
-          fit.covariance.resize(0, 0);
-        }
-        order = fit.components.size() * 2;
+      case IdentifyMethod::two_peak:
+        fit = peak_method_modes(grid, options.method, options.modes, fmin, f_report_hi, threshold,
+                                noise_floor_var, peak_note);
+        order = fit.order;
         break;
+    }
+    // What the first fit left: a line the seeds missed (a weaker mode next to a stronger one,
+    // masked in the spectrum of the record) stands out in the residual's. Seeded there and
+    // refitted with the rest, it is kept if significant.
+    if (pass == 0 && options.method != IdentifyMethod::matrix_pencil && !peak_method &&
+        !fit.components.empty()) {
+      const std::vector<double> r = detail::residuals(grid, fit.offset, fit.components);
+      std::vector<Component> more =
+          detail::periodogram_seeds(r, grid.rate_hz, 4, 1.5 / record_s, 0.5 * grid.rate_hz);
+      const double duration = grid.tau.back() - grid.tau.front();
+      std::erase_if(more, [&](const Component& c) {
+        return std::any_of(fit.components.begin(), fit.components.end(), [&](const Component& k) {
+          return std::abs(k.omega - c.omega) < kPi / duration;
+        });
+      });
+      if (!more.empty()) {
+        std::vector<Component> all = fit.components;
+        double offset = fit.offset, rss = 0.0;
+        all.insert(all.end(), more.begin(), more.end());
+        if (detail::solve_amplitudes(fitted, all, offset, rss)) {
+          ModelFit refit =
+              fit_and_prune(fitted, all, offset, options.method != IdentifyMethod::matrix_pencil,
+                            threshold, noise_floor_var);
+          if (refit.components.size() > fit.components.size() && refit.rss < fit.rss) fit = refit;
+        }
       }
     }
     // The noise floor: the median of the residual's periodogram. Unlike the residual
@@ -786,7 +1356,19 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     floor_std =
         std::max(detail::periodogram_noise_std(detail::residuals(grid, fit.offset, fit.components)),
                  std::sqrt(noise_floor_var));
-    if (!model_based || fit.components.empty()) break;
+    if (peak_method || fit.components.empty()) break;
+    // The start found from the envelope may lie after the decay's true start (a beat, the
+    // conservative end of a motion): extend it back while the model explains the samples.
+    if (!options.start_s && !extended && fitted.uniform) {
+      extended = true;
+      const std::size_t back = extend_back(u0, skip, earliest, dec, offset0, fit, rate);
+      if (back > 0) {
+        skip -= back;
+        fit.components = shifted(fit.components, static_cast<double>(back) / rate);
+        build();
+        continue;
+      }
+    }
     // The window ends where the last decaying component meets the floor in its own band.
     // (Against the per-sample floor it would end far too early at low SNR: what lies beyond
     // a cut at x = σ t_cut is a fixed fraction e^{−2x}(1 + 2x + 2x²) of the information about
@@ -834,15 +1416,19 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   for (double v : fitted.y) tss += (v - mean) * (v - mean);
   result.r_squared = tss > 0.0 ? std::clamp(1.0 - fit.rss / tss, 0.0, 1.0) : 0.0;
 
-  // 8. Classify: in the band, at least two cycles above the noise, decaying significantly.
+  // 9. Classify: in the band, at least two cycles above the noise, decaying significantly
+  //    (against the noise alone: drift says nothing about whether a line decays). Then the
+  //    spread of each mode over the window joins its standard deviations (drift_of).
   Outcome outcome;
   const double fit_duration = fitted.tau.back() - fitted.tau.front() + 1.0 / grid.rate_hz;
   const double noise_correction = dec.noise_correction();
+  const std::vector<Drift> drift =
+      drift_of(fitted, fit, threshold_of(fitted.size()), floor_std * floor_std, noise_correction);
   for (std::size_t k = 0; k < fit.components.size(); ++k) {
     const Component& c = fit.components[k];
     const std::complex<double> gain = dec.gain({-c.sigma, c.omega});
     const Eigen::Matrix4d cov = block_of(fit.covariance, k) * noise_correction;
-    const IdentifiedMode m = to_mode(c, cov, gain, result.noise_std);
+    IdentifiedMode m = to_mode(c, cov, gain, result.noise_std);
     if (m.frequency_hz < fmin || m.frequency_hz > f_report_hi) continue;
     // Cycles it oscillates for: over the window, but only while its envelope is above the
     // noise floor and within 20 dB of its start. Two are needed for a mode; that is ζ below
@@ -865,15 +1451,45 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     // chance in 0.1 % of records, against 2.3 % with 2) and measurably (at least 2 % of its
     // amplitude lost over the window).
     const bool decaying = m.damping_ratio > 3.0 * m.damping_std && c.sigma * fit_duration >= 0.02;
+    m.frequency_std_hz =
+        std::sqrt(m.frequency_std_hz * m.frequency_std_hz + drift[k].frequency_var);
+    m.damping_std = std::sqrt(m.damping_std * m.damping_std + drift[k].damping_var);
+    m.displacement_amplitude = displacement_of(m.amplitude, m.frequency_hz);
     (decaying ? outcome.modes : outcome.persistent).push_back(m);
   }
-  const auto by_amplitude = [](const IdentifiedMode& a, const IdentifiedMode& b) {
-    return a.amplitude > b.amplitude;
+  // One mode per resonance in what is reported (part_of).
+  {
+    std::vector<IdentifiedMode> by_energy = outcome.modes;
+    std::stable_sort(by_energy.begin(), by_energy.end(),
+                     [](const IdentifiedMode& a, const IdentifiedMode& b) {
+                       return line_energy(a) > line_energy(b);
+                     });
+    std::vector<IdentifiedMode> kept;
+    for (const IdentifiedMode& m : by_energy) {
+      const double wm = 2.0 * kPi * m.frequency_hz;
+      const bool part = std::any_of(kept.begin(), kept.end(), [&](const IdentifiedMode& k) {
+        const double wk = 2.0 * kPi * k.frequency_hz;
+        return part_of(wm, m.damping_ratio * wm, line_energy(m), wk, k.damping_ratio * wk,
+                       line_energy(k), fit_duration);
+      });
+      if (!part) kept.push_back(m);
+    }
+    outcome.modes = kept;
+  }
+  // The order a user shapes for: the N most important by displacement, then by frequency; the
+  // one with the largest displacement is flagged dominant.
+  const auto by_displacement = [](const IdentifiedMode& a, const IdentifiedMode& b) {
+    return a.displacement_amplitude > b.displacement_amplitude;
   };
-  std::sort(outcome.modes.begin(), outcome.modes.end(), by_amplitude);
-  std::sort(outcome.persistent.begin(), outcome.persistent.end(), by_amplitude);
+  const auto by_frequency = [](const IdentifiedMode& a, const IdentifiedMode& b) {
+    return a.frequency_hz < b.frequency_hz;
+  };
+  std::stable_sort(outcome.modes.begin(), outcome.modes.end(), by_displacement);
   if (options.modes > 0 && outcome.modes.size() > options.modes)
     outcome.modes.resize(options.modes);
+  if (!outcome.modes.empty()) outcome.modes.front().dominant = true;
+  std::sort(outcome.modes.begin(), outcome.modes.end(), by_frequency);
+  std::sort(outcome.persistent.begin(), outcome.persistent.end(), by_frequency);
   result.persistent = outcome.persistent;
   const std::string where =
       " in " + fmt(result.segment.start_s) + " .. " + fmt(result.segment.end_s) + " s";
@@ -887,15 +1503,31 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     std::string why = "no decaying mode" + where;
     if (options.band_hz)
       why += " between " + fmt(options.band_hz->low) + " and " + fmt(options.band_hz->high) + " Hz";
-    if (!outcome.persistent.empty()) {
-      why += " (a persistent oscillation at " + fmt(outcome.persistent.front().frequency_hz) +
-             " Hz does not decay)";
+    if (!outcome.persistent.empty() && peak_method) {
+      const auto strongest = std::max_element(outcome.persistent.begin(), outcome.persistent.end(),
+                                              [](const IdentifiedMode& a, const IdentifiedMode& b) {
+                                                return a.amplitude < b.amplitude;
+                                              });
+      why += " (the " + std::string(to_string(options.method)) +
+             " method reads the oscillation at " + fmt(strongest->frequency_hz) +
+             " Hz with damping " + fmt(strongest->damping_ratio) + " ± " +
+             fmt(strongest->damping_std) +
+             ": no decay it can tell from the noise; auto or nls use every sample)";
+    } else if (!outcome.persistent.empty()) {
+      const auto strongest = std::max_element(outcome.persistent.begin(), outcome.persistent.end(),
+                                              [](const IdentifiedMode& a, const IdentifiedMode& b) {
+                                                return a.amplitude < b.amplitude;
+                                              });
+      why +=
+          " (a persistent oscillation at " + fmt(strongest->frequency_hz) + " Hz does not decay)";
     } else if (!fit.components.empty()) {
       const auto strongest = std::max_element(
           fit.components.begin(), fit.components.end(),
           [](const Component& a, const Component& b) { return a.amplitude() < b.amplitude(); });
       why += " (the strongest component, outside the band, is at " + fmt(natural_hz(*strongest)) +
              " Hz)";
+    } else if (!peak_note.empty()) {
+      why += ": " + peak_note;
     } else {
       why += ": nothing rises above the noise (" + fmt(result.noise_std) + " rms)";
     }
@@ -903,21 +1535,21 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   }
   result.modes = outcome.modes;
   result.status = IdentifyStatus::ok;
+  const auto note = [&](const std::string& text) {
+    result.message += std::string(result.message.empty() ? "" : "; ") + text;
+  };
   if (options.modes > result.modes.size()) {
-    result.message = std::to_string(options.modes) + " modes asked for, " +
-                     std::to_string(result.modes.size()) + " found";
+    note(std::to_string(options.modes) + " modes asked for, " +
+         std::to_string(result.modes.size()) + " found");
   }
+  if (!peak_note.empty()) note(peak_note);
   if (result.misfit > 3.0) {
-    result.message += std::string(result.message.empty() ? "" : "; ") + "the residual is " +
-                      fmt(std::round(result.misfit * 10.0) / 10.0) +
-                      " times the noise floor: the modes are not constant over the window "
-                      "(frequency or damping drifting with amplitude?); a shorter window gives "
-                      "the modes at the start of the decay";
+    note("the residual is " + fmt(std::round(result.misfit * 10.0) / 10.0) +
+         " times the noise floor: the modes are not constant over the window (frequency or "
+         "damping drifting with amplitude?); their standard deviations include how much they "
+         "vary over it, and a shorter window gives the modes at the start of the decay");
   }
-  if (!result.converged) {
-    result.message += std::string(result.message.empty() ? "" : "; ") +
-                      "the nonlinear fit stopped at its iteration limit";
-  }
+  if (!result.converged) note("the nonlinear fit stopped at its iteration limit");
   return result;
 }
 
@@ -1064,11 +1696,36 @@ std::vector<IdentifyResult> identify_stops(std::span<const double> time_s,
   check_series(time_s, signal, "signal");
   std::vector<IdentifyResult> out;
   for (const Stop& s : find_stops(time_s, joints, stop_options)) {
+    // The rest after the stop is the record the decay is found in: the commands bound it,
+    // the signal says where in it the arm's own motion (the servo's lag, its settling) ends.
+    const double from = std::max(s.time_s, options.start_s.value_or(s.time_s));
+    const double to = std::min(s.end_s, options.end_s.value_or(s.end_s));
+    const auto at = [&](double time) {
+      return static_cast<std::size_t>(std::lower_bound(time_s.begin(), time_s.end(), time) -
+                                      time_s.begin());
+    };
+    const std::size_t begin = at(from), end = std::min(time_s.size(), at(to) + 1);
+    if (!(to > from) || end < begin + 16) {
+      IdentifyResult r;
+      r.method = options.method;
+      r.status = IdentifyStatus::too_few_cycles;
+      r.segment = {from, std::max(from, to), begin, std::max(begin, end)};
+      r.message = "the rest after the stop at " + fmt(s.time_s) + " s, " + fmt(from) + " .. " +
+                  fmt(to) + " s, holds fewer than 16 samples";
+      out.push_back(std::move(r));
+      continue;
+    }
     IdentifyOptions o = options;
-    o.start_s = std::max(s.time_s, options.start_s.value_or(s.time_s));
-    o.end_s = std::min(s.end_s, options.end_s.value_or(s.end_s));
-    if (!(*o.end_s > *o.start_s)) continue;
-    out.push_back(identify(time_s, signal, o));
+    o.end_s.reset();
+    if (options.start_s && *options.start_s > s.time_s)
+      o.start_s = from;  // as given: exact
+    else
+      o.start_s.reset();
+    IdentifyResult r =
+        identify(time_s.subspan(begin, end - begin), signal.subspan(begin, end - begin), o);
+    r.segment.begin += begin;
+    r.segment.end += begin;
+    out.push_back(std::move(r));
   }
   return out;
 }

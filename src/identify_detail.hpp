@@ -123,13 +123,24 @@ std::vector<double> decimate(std::span<const double> x, const Decimator& d);
 
 // Frequencies [Hz] of the local maxima of the power spectrum of x (block-averaged to at most
 // ~2 kHz first, right half of a Hann window), strongest first, with their amplitudes relative to
-// the largest, restricted to [fmin, fmax].
+// the largest and their half-power widths, restricted to [fmin, fmax]. With `differentiate`
+// the spectrum is that of the first difference (what varies slowly, a robot's motion, is
+// suppressed by the square of its frequency against the modes), the amplitudes divided back.
 struct SpectralPeak {
   double frequency_hz = 0.0;
   double relative_amplitude = 0.0;
+  // Full width at half power beyond the window's own resolution [Hz]: about σ/π for a mode.
+  double width_hz = 0.0;
 };
 std::vector<SpectralPeak> spectral_peaks(std::span<const double> x, double rate_hz, double fmin_hz,
-                                         double fmax_hz);
+                                         double fmax_hz, bool differentiate = false);
+
+// A linear-phase band-pass FIR (Kaiser window) at `rate_hz`: cut-offs low_cut_hz and
+// high_cut_hz (0 or beyond Nyquist: that edge open), transition band `transition_hz` wide
+// around each, `attenuation_db` in the stopbands. Returned as a Decimator of factor 1, whose
+// gain() maps a damped exponential through it exactly.
+Decimator design_bandpass(double rate_hz, double low_cut_hz, double high_cut_hz,
+                          double transition_hz, double attenuation_db = 50.0);
 
 // In-place radix-2 FFT of a power-of-two length vector.
 void fft(std::vector<std::complex<double>>& a);

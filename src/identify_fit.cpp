@@ -523,8 +523,37 @@ ModelFit two_peak(const Samples& s, double noise_std) {
   const double var_delta =
       noise_std * noise_std * (1.0 / (p1->value * p1->value) + 1.0 / (p2->value * p2->value));
   // σ = δ / T_d: both contribute.
-  const double var_sigma = var_delta / (period * period) + std::pow(sigma / period, 2) * var_period;
-  return peak_method_fit(s, sigma, omega_d, var_sigma, var_omega);
+  double var_sigma = var_delta / (period * period) + std::pow(sigma / period, 2) * var_period;
+  double var_omega_total = var_omega;
+  // What the noise alone explains is not all a pair of peaks can be off by: a weaker line
+  // beating with the mode, a frequency drifting with amplitude, distortion. The same reading
+  // on the next pairs (up to eight) shows it: the spread of the single-pair estimates, when
+  // larger, is the standard deviation of the first.
+  std::vector<double> sig, om;
+  const Extremum* prev = nullptr;
+  for (const Extremum& e : ext) {
+    if (e.value <= 0.0) continue;
+    if (prev && sig.size() < 8) {
+      const double t = e.time_s - prev->time_s;
+      const double d = std::log(prev->value / e.value);
+      const double z = d / std::sqrt(4.0 * kPi * kPi + d * d);
+      sig.push_back(z * (2.0 * kPi / t) / std::sqrt(1.0 - z * z));
+      om.push_back(2.0 * kPi / t);
+    }
+    prev = &e;
+  }
+  if (sig.size() >= 3) {
+    const auto variance = [](const std::vector<double>& v) {
+      double m = 0.0, q = 0.0;
+      for (double x : v) m += x;
+      m /= static_cast<double>(v.size());
+      for (double x : v) q += (x - m) * (x - m);
+      return q / static_cast<double>(v.size() - 1);
+    };
+    var_sigma = std::max(var_sigma, variance(sig));
+    var_omega_total = std::max(var_omega_total, variance(om));
+  }
+  return peak_method_fit(s, sigma, omega_d, var_sigma, var_omega_total);
 }
 
 }  // namespace settle::detail

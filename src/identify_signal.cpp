@@ -85,12 +85,18 @@ bool prominent(const std::vector<double>& p, std::size_t k) {
 // 20-fold with probability e^{−20} ≈ 2e-9; a weak short-lived mode on the tail of a strong
 // one still passes. Only maxima within −40 dB of the strongest bin are examined (the
 // callers use −30 dB), which keeps the cost linear for a white-noise record.
+// With `weight` (one per bin), the noise test is made on p · weight: a spectrum of the first
+// difference, tested in the units of the signal, whose white noise it does not tilt.
 std::vector<std::size_t> peak_bins(const std::vector<double>& p, double df, double fmin_hz,
-                                   double fmax_hz, double& largest) {
+                                   double fmax_hz, double& largest,
+                                   const std::vector<double>* weight = nullptr) {
   std::vector<double> all(p.begin() + 1, p.end() - 1);
+  if (weight)
+    for (std::size_t k = 0; k < all.size(); ++k) all[k] *= (*weight)[k + 1];
   const auto middle = all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2);
   std::nth_element(all.begin(), middle, all.end());
   const double noise = *middle / std::numbers::ln2;
+  const auto weight_of = [&](std::size_t k) { return weight ? (*weight)[k] : 1.0; };
   const auto background = [&](std::size_t k) {
     const std::size_t w = std::max<std::size_t>(24, k / 4), lo = k > w ? k - w : 1,
                       hi = std::min(k + w, p.size() - 2);
@@ -113,7 +119,7 @@ std::vector<std::size_t> peak_bins(const std::vector<double>& p, double df, doub
     const double f = static_cast<double>(k) * df;
     if (f < fmin_hz || f > fmax_hz || std::sqrt(p[k]) < 0.01 * largest) continue;
     if (p[k] >= p[k - 1] && p[k] > p[k + 1] && prominent(p, k) &&
-        p[k] - background(k) > 20.0 * noise)
+        (p[k] - background(k)) * weight_of(k) > 20.0 * noise)
       found.push_back(k);
   }
   std::sort(found.begin(), found.end(), [&](std::size_t a, std::size_t b) { return p[a] > p[b]; });
@@ -239,7 +245,7 @@ std::vector<double> decimate(std::span<const double> x, const Decimator& d) {
 }
 
 std::vector<SpectralPeak> spectral_peaks(std::span<const double> x, double rate_hz, double fmin_hz,
-                                         double fmax_hz) {
+                                         double fmax_hz, bool differentiate) {
   // A coarse look only (which modes are there, how far up the spectrum reaches): averaging
   // blocks down to ~2 kHz and capping the length keeps it cheap for 26.667 kHz records.
   const auto block = static_cast<std::size_t>(std::max(1.0, std::floor(rate_hz / 2048.0)));
@@ -251,21 +257,83 @@ std::vector<SpectralPeak> spectral_peaks(std::span<const double> x, double rate_
     for (std::size_t k = 0; k < block; ++k) s += x[i + k];
     y.push_back(s / static_cast<double>(block));
   }
+  if (differentiate) {
+    for (std::size_t i = y.size(); i-- > 1;) y[i] -= y[i - 1];
+    if (!y.empty()) y.erase(y.begin());
+  }
   std::vector<SpectralPeak> peaks;
   if (y.size() < 8) return peaks;
   double sum_w2 = 0.0;
   const std::vector<double> p = hann_power(y, 2, sum_w2, true);
   const double df = rate0 / static_cast<double>(2 * (p.size() - 1));
+  // The first difference multiplies a line at f by 2 sin(π f / rate): divided out, the
+  // amplitudes are again those of the signal.
+  const auto scale = [&](std::size_t k) {
+    return differentiate
+               ? 1.0 / std::max(2.0 * std::sin(kPi * static_cast<double>(k) * df / rate0), 1e-12)
+               : 1.0;
+  };
+  std::vector<double> weight;
+  if (differentiate) {
+    weight.resize(p.size());
+    for (std::size_t k = 0; k < p.size(); ++k) weight[k] = scale(k) * scale(k);
+  }
   double largest = 0.0;
-  for (const std::size_t k : peak_bins(p, df, fmin_hz, fmax_hz, largest))
-    peaks.push_back({static_cast<double>(k) * df, std::sqrt(p[k])});
-  if (largest <= 0.0) return {};
-  for (auto& pk : peaks) pk.relative_amplitude /= largest;
+  for (const std::size_t k :
+       peak_bins(p, df, fmin_hz, fmax_hz, largest, differentiate ? &weight : nullptr)) {
+    // Full width at half power, less the window's own main lobe (about one bin of the
+    // unpadded length): 0 for a line narrower than the resolution.
+    std::size_t lo = k, hi = k;
+    while (lo > 1 && p[lo] > 0.5 * p[k]) --lo;
+    while (hi + 2 < p.size() && p[hi] > 0.5 * p[k]) ++hi;
+    const double width =
+        std::max(0.0, static_cast<double>(hi - lo) * df - rate0 / static_cast<double>(y.size()));
+    peaks.push_back({static_cast<double>(k) * df, std::sqrt(p[k]) * scale(k), width});
+  }
+  if (largest <= 0.0 || peaks.empty()) return {};
+  double top = 0.0;
+  for (const auto& pk : peaks) top = std::max(top, pk.relative_amplitude);
+  for (auto& pk : peaks) pk.relative_amplitude /= top;
   std::sort(peaks.begin(), peaks.end(), [](const SpectralPeak& a, const SpectralPeak& b) {
     return a.relative_amplitude > b.relative_amplitude;
   });
   if (peaks.size() > 64) peaks.resize(64);
   return peaks;
+}
+
+Decimator design_bandpass(double rate_hz, double low_cut_hz, double high_cut_hz,
+                          double transition_hz, double attenuation_db) {
+  Decimator d;
+  d.factor = 1;
+  d.rate_hz = rate_hz;
+  const double nyquist = 0.5 * rate_hz;
+  const bool low = low_cut_hz > 0.0, high = high_cut_hz > 0.0 && high_cut_hz < nyquist;
+  if (!low && !high) {
+    d.taps = {1.0};
+    return d;
+  }
+  const double beta = attenuation_db > 50.0    ? 0.1102 * (attenuation_db - 8.7)
+                      : attenuation_db >= 21.0 ? 0.5842 * std::pow(attenuation_db - 21.0, 0.4) +
+                                                     0.07886 * (attenuation_db - 21.0)
+                                               : 0.0;
+  const double dw = 2.0 * kPi * transition_hz / rate_hz;
+  auto length = static_cast<std::size_t>(std::ceil((attenuation_db - 7.95) / (2.285 * dw))) + 1;
+  if (length % 2 == 0) ++length;
+  const double c = 0.5 * static_cast<double>(length - 1);
+  const double i0_beta = bessel_i0(beta);
+  const auto lowpass = [&](double cutoff_hz, double x) {
+    const double arg = 2.0 * cutoff_hz / rate_hz;
+    return x == 0.0 ? arg : std::sin(kPi * arg * x) / (kPi * x);
+  };
+  d.taps.resize(length);
+  for (std::size_t m = 0; m < length; ++m) {
+    const double x = static_cast<double>(m) - c;
+    const double ideal = (high ? lowpass(high_cut_hz, x) : (x == 0.0 ? 1.0 : 0.0)) -
+                         (low ? lowpass(low_cut_hz, x) : 0.0);
+    const double r = x / c;
+    d.taps[m] = ideal * bessel_i0(beta * std::sqrt(std::max(0.0, 1.0 - r * r))) / i0_beta;
+  }
+  return d;
 }
 
 double periodogram_noise_std(std::span<const double> y) {

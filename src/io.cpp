@@ -214,7 +214,9 @@ nlohmann::ordered_json mode_json(const IdentifiedMode& m) {
           {"damping_std", number_or_null(m.damping_std)},
           {"phase_rad", m.phase_rad},
           {"amplitude_std", number_or_null(m.amplitude_std)},
-          {"snr_db", number_or_null(m.snr_db)}};
+          {"snr_db", number_or_null(m.snr_db)},
+          {"displacement_amplitude", m.displacement_amplitude},
+          {"dominant", m.dominant}};
 }
 
 }  // namespace

@@ -39,7 +39,7 @@ decay "$tmp/untimed.csv" 3000 1.5 "10 0.02 0.2" 0.01 acc
 
 expect_code 0 "identify help" -- identify --help
 expect_code 0 "one mode, json" -- identify "$tmp/one.csv" --format json
-for key in '"method"' '"segment"' '"start_s"' '"end_s"' '"modes"' '"frequency_hz"' '"damping_ratio"' '"amplitude"' '"frequency_std_hz"' '"damping_std"'; do
+for key in '"method"' '"segment"' '"start_s"' '"end_s"' '"modes"' '"frequency_hz"' '"damping_ratio"' '"amplitude"' '"frequency_std_hz"' '"damping_std"' '"displacement_amplitude"' '"dominant": true' '"status": "ok"' '"message"'; do
   expect_in "$tmp/out" "$key" "identify JSON field"
 done
 expect_in "$tmp/out" '"method": "auto"' "default method"
@@ -54,7 +54,15 @@ for method in auto matrix-pencil log-decrement two-peak nls; do
 done
 expect_code 0 "two modes" -- identify "$tmp/two.csv" --modes 2 --format json
 [ "$(grep -c '"frequency_hz"' "$tmp/out")" -ge 2 ] || { echo "FAIL: two modes expected"; cat "$tmp/out"; fail=1; }
-expect_near "$(first_number frequency_hz)" 8 0.005 "dominant mode first"
+expect_near "$(first_number frequency_hz)" 8 0.005 "modes by frequency: 8 Hz first"
+[ "$(grep -c '"dominant": true' "$tmp/out")" = 1 ] || { echo "FAIL: one dominant mode expected"; cat "$tmp/out"; fail=1; }
+# --modes 1 keeps the largest displacement: 8 Hz (0.2 g) over 21 Hz (0.1 g, 14 times less).
+expect_code 0 "one mode by displacement" -- identify "$tmp/two.csv" --modes 1 --format json
+[ "$(grep -c '"frequency_hz"' "$tmp/out")" = 1 ] || { echo "FAIL: one mode expected"; cat "$tmp/out"; fail=1; }
+expect_near "$(first_number frequency_hz)" 8 0.005 "--modes 1 keeps the larger displacement"
+expect_code 0 "two modes, text" -- identify "$tmp/two.csv"
+expect_in "$tmp/out" "dominant" "text flags the dominant mode"
+expect_in "$tmp/out" "displacement" "text reports the displacement"
 expect_code 0 "band restricts" -- identify "$tmp/two.csv" --band-hz 15:30 --format json
 expect_near "$(first_number frequency_hz)" 21 0.005 "mode in band"
 expect_code 0 "sample rate instead of time" -- identify "$tmp/untimed.csv" --sample-rate-hz 3000 --format json
@@ -80,11 +88,21 @@ expect_code 0 "second stop" -- identify "$tmp/log.csv" --signal acc --joint q1 -
 expect_near "$(first_number frequency_hz)" 14 0.003 "second stop frequency"
 expect_code 2 "stop out of range" -- identify "$tmp/log.csv" --signal acc --joint q1 --stop 5
 expect_in "$tmp/err" "the log has 2 stops" "stop range message"
+# No stop at all in the commands: exit 4, and JSON with the status and the reason.
+awk 'BEGIN { print "time_s,q1,acc"; for (i = 0; i < 1000; i++) printf "%.4f,%.6f,%.6f\n", i / 1000, 0.3, 0.98 + 0.01 * sin(i) }' >"$tmp/still.csv"
+expect_code 4 "no stop in the log" -- identify "$tmp/still.csv" --signal acc --joint q1 --format json
+expect_in "$tmp/out" '"status": "no-decaying-mode"' "no-stop JSON status"
+expect_in "$tmp/out" "never come to a stop" "no-stop JSON message"
 
 # No result: exit 4 with a clear message, no made-up mode.
 expect_code 4 "white noise" -- identify "$tmp/noise.csv" --format json
 expect_in "$tmp/err" "no decaying mode" "white noise message"
-[ -s "$tmp/out" ] && { echo "FAIL: white noise printed a result"; cat "$tmp/out"; fail=1; }
+# JSON still says what happened: the status and the message, and no made-up mode.
+expect_in "$tmp/out" '"status": "no-decaying-mode"' "no-result JSON status"
+expect_in "$tmp/out" '"message": "no decaying mode' "no-result JSON message"
+expect_in "$tmp/out" '"modes": []' "no-result JSON has no modes"
+expect_code 4 "white noise, text" -- identify "$tmp/noise.csv"
+[ -s "$tmp/out" ] && { echo "FAIL: white noise printed a text result"; cat "$tmp/out"; fail=1; }
 printf 'time_s,acc\n' >"$tmp/constant.csv"
 for i in $(seq 0 499); do echo "$i,0.98"; done >>"$tmp/constant.csv"
 expect_code 4 "constant signal" -- identify "$tmp/constant.csv"
@@ -117,5 +135,12 @@ expect_code 2 "reversed band" -- identify "$tmp/one.csv" --band-hz 30:5
 expect_code 2 "time and rate" -- identify "$tmp/one.csv" --time time_s --sample-rate-hz 100
 expect_code 2 "negative rate" -- identify "$tmp/untimed.csv" --sample-rate-hz -3
 expect_code 2 "negative modes" -- identify "$tmp/one.csv" --modes -1
+expect_in "$tmp/err" "--modes" "negative count names the option"
+grep -q "18446744073709551615" "$tmp/err" && { echo "FAIL: -1 read as a huge count"; cat "$tmp/err"; fail=1; }
+expect_code 2 "negative stop" -- identify "$tmp/log.csv" --signal acc --joint q1 --stop -1
+expect_code 2 "rate with a time column" -- identify "$tmp/one.csv" --sample-rate-hz 3000
+expect_in "$tmp/err" "has 'time_s'" "rate/time conflict message"
+expect_code 2 "stop without joints" -- identify "$tmp/one.csv" --stop 1
+expect_in "$tmp/err" "--joint" "stop needs joints"
 
 exit $fail

@@ -219,7 +219,10 @@ TEST(IdentifySynthetic, TwoModesAtBothRates) {
             << truth[1].damping_ratio << ", " << truth[1].amplitude << "; found "
             << (r.modes.empty() ? 0.0 : r.modes[0].frequency_hz) << ", decimation " << r.decimation
             << " " << r.segment.to_string();
-        EXPECT_GE(r.modes[0].amplitude, r.modes[1].amplitude);  // dominant first
+        EXPECT_LT(r.modes[0].frequency_hz, r.modes[1].frequency_hz);  // by frequency
+        // The lower mode has the larger amplitude here, so the larger displacement too.
+        EXPECT_TRUE(r.modes[0].dominant);
+        EXPECT_FALSE(r.modes[1].dominant);
         for (const TrueMode& m : truth) {
           const IdentifiedMode* got = near(r, m.frequency_hz);
           ASSERT_NE(got, nullptr) << "no mode near " << m.frequency_hz << " Hz";
@@ -452,8 +455,10 @@ TEST(IdentifyAxes, PrincipalDirectionOfThreeAxes) {
   }
 }
 
-// Band restriction and mode count: a strong higher mode outside the band is not reported,
-// and --modes 1 keeps only the strongest.
+// Band restriction and mode count: a strong higher mode outside the band is not reported;
+// modes come by frequency, the one with the largest displacement (amplitude / ω²) flagged
+// dominant, and --modes 1 keeps that one: the 7 Hz mode, though the 40 Hz one has five
+// times its acceleration (a sixth of its displacement).
 TEST(IdentifyOptions, BandAndModeCount) {
   std::mt19937_64 rng(test::seed() + 9);
   const std::vector<TrueMode> truth{{7.0, 0.02, 0.1, 0.0}, {40.0, 0.01, 0.5, 0.3}};
@@ -461,7 +466,16 @@ TEST(IdentifyOptions, BandAndModeCount) {
   const IdentifyResult all = identify(x, 3000.0);
   ASSERT_TRUE(all.ok());
   ASSERT_EQ(all.modes.size(), 2u);
-  EXPECT_NEAR(all.modes[0].frequency_hz, 40.0, 0.1);  // the larger amplitude first
+  EXPECT_NEAR(all.modes[0].frequency_hz, 7.0, 0.02);  // by frequency
+  EXPECT_NEAR(all.modes[1].frequency_hz, 40.0, 0.1);
+  EXPECT_TRUE(all.modes[0].dominant);
+  EXPECT_FALSE(all.modes[1].dominant);
+  EXPECT_EQ(all.dominant(), &all.modes[0]);
+  for (const IdentifiedMode& m : all.modes) {
+    const double wn = 2.0 * kPi * m.frequency_hz;
+    EXPECT_NEAR(m.displacement_amplitude, m.amplitude / (wn * wn), 1e-12);
+  }
+  EXPECT_GT(all.modes[1].amplitude, 4.0 * all.modes[0].amplitude);
   IdentifyOptions band;
   band.band_hz = Range{2.0, 15.0};
   const IdentifyResult low = identify(x, 3000.0, band);
@@ -472,7 +486,8 @@ TEST(IdentifyOptions, BandAndModeCount) {
   one.modes = 1;
   const IdentifyResult strongest = identify(x, 3000.0, one);
   ASSERT_EQ(strongest.modes.size(), 1u);
-  EXPECT_NEAR(strongest.modes[0].frequency_hz, 40.0, 0.1);
+  EXPECT_NEAR(strongest.modes[0].frequency_hz, 7.0, 0.02);
+  EXPECT_TRUE(strongest.modes[0].dominant);
   IdentifyOptions none;
   none.band_hz = Range{15.0, 30.0};
   const IdentifyResult empty = identify(x, 3000.0, none);
@@ -487,9 +502,10 @@ TEST(IdentifyValues, NamesRoundTripAndValueTypes) {
   EXPECT_EQ(message_of([] { (void)parse_identify_method("fft"); }),
             "unknown identification method 'fft' (known: auto, matrix-pencil, log-decrement, "
             "two-peak, nls)");
-  const IdentifiedMode m{7.85, 0.01, 0.5, 0.25, 1e-3, 2e-4, 1e-2, 40.0};
+  const IdentifiedMode m{7.85, 0.01, 0.5, 0.25, 1e-3, 2e-4, 1e-2, 40.0, 2e-4, true};
   EXPECT_EQ(m.mode(), (Mode{7.85, 0.01}));
-  EXPECT_EQ(m.to_string(), "IdentifiedMode{7.85, 0.01, 0.5, 0.25, 0.001, 2e-04, 0.01, 40}");
+  EXPECT_EQ(m.to_string(),
+            "IdentifiedMode{7.85, 0.01, 0.5, 0.25, 0.001, 2e-04, 0.01, 40, 2e-04, true}");
   const IdentifiedMode overdamped{7.85, 1.5};
   EXPECT_THROW((void)overdamped.mode(), InvalidArgument);
   EXPECT_EQ((Segment{0.5, 2.0, 10, 40}).to_string(), "Segment{0.5, 2, 10, 40}");

@@ -104,6 +104,17 @@ DesignRequest to_design_request(const ShaperOptions& o) {
   return request;
 }
 
+CLI::Validator non_negative_count() {
+  return CLI::Validator(
+      [](std::string& text) {
+        const auto first = text.find_first_not_of(" \t");
+        if (first != std::string::npos && text[first] == '-')
+          return "the count " + text + " must be a whole number >= 0";
+        return std::string();
+      },
+      "UINT");
+}
+
 Range parse_band(const std::string& text, const std::string& what) {
   const auto [lo, hi] = parse_pair(text, what, false);
   return {lo, hi};

@@ -56,6 +56,10 @@ void register_demo(CLI::App& app);
 void register_calibrate(CLI::App& app);
 void register_identify(CLI::App& app);
 
+/// A check for an option read into an unsigned count: rejects a leading minus sign (the
+/// conversion would wrap "-1" to 18446744073709551615) with a message naming the value.
+CLI::Validator non_negative_count();
+
 /// Parses a band "LO:HI" [Hz] given to option `what`; throws InvalidArgument if malformed.
 Range parse_band(const std::string& text, const std::string& what);
 

@@ -161,11 +161,14 @@ void register_fit(CLI::App& app) {
                   "$SETTLE_DATA_DIR/robots (cr16) or a path to its JSON file");
   cmd->add_option("--threads", args->threads,
                   "physics: worker threads for the modal analyses (0: one per core)")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("-o,--output", args->output, "Model file to write (JSON)");
   cmd->add_option("--folds", args->folds, "Cross-validation folds K >= 2; 0 skips it")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--seed", args->seed, "Seed of the cross-validation shuffle")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--frequency-transform", args->frequency_transform,
                   "quadratic: space the frequency is fitted in: log (default), identity (the "

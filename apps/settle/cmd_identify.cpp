@@ -1,5 +1,6 @@
 // settle identify: the modes of the free decay in an accelerometer record.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -70,15 +71,21 @@ std::string identify_text(const IdentifyResult& r) {
   out += "fit       noise " + general(r.noise_std) + " per sample, R² " + fixed(r.r_squared, 5) +
          ", residual/noise floor " + fixed(r.misfit, 2) + ", " + std::to_string(r.model_order) +
          " model order\n\n";
-  out += "  #   frequency [Hz]            damping ratio              amplitude   SNR [dB]\n";
+  out +=
+      "  #   frequency [Hz]            damping ratio           acceleration  displacement  "
+      "SNR [dB]\n";
   for (std::size_t i = 0; i < r.modes.size(); ++i) {
     const IdentifiedMode& m = r.modes[i];
-    char line[200];
-    std::snprintf(line, sizeof line, "%3zu  %10.5f ± %-10.2g  %9.6f ± %-10.2g  %10.4g  %8.1f\n", i,
+    char line[220];
+    std::snprintf(line, sizeof line,
+                  "%3zu  %10.5f ± %-10.2g  %9.6f ± %-10.2g  %10.4g  %12.4g  %8.1f%s\n", i,
                   m.frequency_hz, m.frequency_std_hz, m.damping_ratio, m.damping_std, m.amplitude,
-                  m.snr_db);
+                  m.displacement_amplitude, m.snr_db, m.dominant ? "  dominant" : "");
     out += line;
   }
+  out +=
+      "(amplitudes at the segment start: acceleration in the signal's units, displacement "
+      "= acceleration / omega_n^2 in those units times s^2)\n";
   for (const IdentifiedMode& m : r.persistent)
     out += "     (persistent, not decaying: " + fixed(m.frequency_hz, 4) + " Hz, amplitude " +
            general(m.amplitude) + ")\n";
@@ -92,8 +99,14 @@ void register_identify(CLI::App& app) {
   auto args = std::make_shared<IdentifyArgs>();
   auto* cmd = app.add_subcommand(
       "identify",
-      "Identify the modes (frequency, damping, amplitude and their spreads) of the free decay "
-      "in an accelerometer record (CSV)");
+      "Identify the modes of the free decay in an accelerometer record (CSV): frequency, "
+      "damping, acceleration and displacement amplitude, standard deviations that include the "
+      "modes' drift over the window. Modes are listed by frequency; the one with the largest "
+      "displacement is flagged dominant. The decay's start is found after the motion (or "
+      "after each stop of --joint commands). JSON: {\"method\", \"segment\": {\"start_s\", "
+      "\"end_s\"}, \"modes\": [{\"frequency_hz\", \"damping_ratio\", \"amplitude\", "
+      "\"frequency_std_hz\", \"damping_std\", \"displacement_amplitude\", \"dominant\", "
+      "...}], \"status\", \"message\", ...}, also when nothing is found (exit 4)");
   cmd->add_option("file", args->file, "CSV file with a header row")->required();
   cmd->add_option("--signal", args->signal,
                   "Acceleration column (default: the first column that is not the time); "
@@ -101,16 +114,22 @@ void register_identify(CLI::App& app) {
   cmd->add_option("--time", args->time,
                   "Time column [s], strictly increasing, uniform or not (default: time_s)");
   cmd->add_option("--sample-rate-hz", args->sample_rate_hz,
-                  "Sample rate [Hz] of a uniformly sampled file without a time column");
+                  "Sample rate [Hz] of a uniformly sampled file without a time column (a usage "
+                  "error with a file that has one)");
   std::string methods;
   for (IdentifyMethod m : kAllIdentifyMethods)
     methods += (methods.empty() ? "" : ", ") + std::string(to_string(m));
   cmd->add_option("--method", args->method, "Estimator: " + methods)->capture_default_str();
   cmd->add_option("--modes", args->modes,
-                  "Number of modes wanted, the strongest (0: every significant one)")
+                  "Number of modes wanted, the most important by displacement amplitude "
+                  "(0: every significant one); reported by frequency, the largest displacement "
+                  "flagged dominant")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--band-hz", args->band_hz, "Only modes in the band LO:HI [Hz]");
-  cmd->add_option("--start-s", args->start_s, "The decay window starts no earlier than this [s]");
+  cmd->add_option("--start-s", args->start_s,
+                  "The decay window starts exactly at this time [s] (default: found in the "
+                  "record, after the motion)");
   cmd->add_option("--end-s", args->end_s, "The decay window ends no later than this [s]");
   cmd->add_option("--sensor-range", args->sensor_range,
                   "Sensor range in signal units (samples at or beyond it are clipped); "
@@ -123,9 +142,10 @@ void register_identify(CLI::App& app) {
   cmd->add_option("--joint", args->joints,
                   "Joint command column [rad], repeated: identify the decay after each stop");
   cmd->add_option("--stop", args->stop, "With --joint: which stop to report, from 0")
+      ->check(non_negative_count())
       ->capture_default_str();
   add_format_option(*cmd, args->format);
-  cmd->callback([args] {
+  cmd->callback([args, cmd] {
     IdentifyOptions options;
     options.method = parse_identify_method(args->method);
     options.modes = args->modes;
@@ -137,6 +157,8 @@ void register_identify(CLI::App& app) {
     options.validate();
     if (!args->time.empty() && args->sample_rate_hz)
       throw InvalidArgument("give either --time or --sample-rate-hz, not both");
+    if (args->joints.empty() && cmd->count("--stop") > 0)
+      throw InvalidArgument("--stop selects a stop of the --joint commands; give --joint too");
     if (args->sample_rate_hz &&
         !(*args->sample_rate_hz > 0.0 && std::isfinite(*args->sample_rate_hz)))
       throw InvalidArgument("--sample-rate-hz " + format_number(*args->sample_rate_hz) +
@@ -145,6 +167,12 @@ void register_identify(CLI::App& app) {
     const CsvTable table = read_csv(args->file);
     const bool uniform = args->sample_rate_hz.has_value();
     const std::string time_name = args->time.empty() ? "time_s" : args->time;
+    if (uniform &&
+        std::find(table.columns.begin(), table.columns.end(), time_name) != table.columns.end())
+      throw InvalidArgument("--sample-rate-hz is for a file without a time column, but " +
+                            table.source + " has '" + time_name +
+                            "': leave out --sample-rate-hz (or name the time column with --time "
+                            "and no rate)");
     std::vector<double> time;
     if (uniform) {
       for (std::size_t i = 0; i < table.rows(); ++i)
@@ -171,8 +199,19 @@ void register_identify(CLI::App& app) {
       std::vector<std::vector<double>> joints;
       for (const std::string& j : args->joints) joints.push_back(table.column(j));
       const auto stops = find_stops(time, joints);
-      if (stops.empty())
-        throw NoResult(table.source + ": the joint commands never come to a stop after a move");
+      if (stops.empty()) {
+        const std::string why =
+            table.source + ": the joint commands never come to a stop after a move";
+        if (args->format == Format::json) {
+          IdentifyResult none;
+          none.method = options.method;
+          none.status = IdentifyStatus::no_decaying_mode;
+          none.message = why;
+          none.segment = {time.front(), time.back(), 0, time.size()};
+          write_output("", identify_result_to_json(none) + "\n");
+        }
+        throw NoResult(why);
+      }
       if (args->stop >= stops.size())
         throw InvalidArgument("--stop " + std::to_string(args->stop) + ": the log has " +
                               std::to_string(stops.size()) + " stops (0 .. " +
@@ -186,9 +225,10 @@ void register_identify(CLI::App& app) {
       for (const std::string& s : signals) axes.push_back(table.column(s));
       result = identify_principal(time, axes, options);
     }
+    // JSON carries the outcome either way (status and message); the exit code says it too.
+    if (args->format == Format::json) write_output("", identify_result_to_json(result) + "\n");
     if (!result.ok()) throw NoResult(table.source + ": " + result.message);
-    write_output("", args->format == Format::json ? identify_result_to_json(result) + "\n"
-                                                  : identify_text(result));
+    if (args->format != Format::json) write_output("", identify_text(result));
   });
 }
 

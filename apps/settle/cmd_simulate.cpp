@@ -57,6 +57,7 @@ void register_simulate(CLI::App& app) {
                   "Bandwidth of the motor position servo [Hz]; 0 = ideal")
       ->capture_default_str();
   cmd->add_option("--seed", args->config.seed, "Seed of the accelerometer noise")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--settle-s", args->settle_s,
                   "Seconds simulated after the last trajectory sample (the free decay)")

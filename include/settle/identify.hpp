@@ -82,15 +82,22 @@ struct IdentifiedMode {
   double amplitude = 0.0;
   /// Phase φ at the start of the segment [rad], in (−π, π].
   double phase_rad = 0.0;
-  /// Standard deviation of frequency_hz [Hz], from the fit's covariance.
+  /// Standard deviation of frequency_hz [Hz]: the fit's covariance (noise), plus the spread of
+  /// the mode over the window where the record shows one (a frequency drifting with amplitude).
   double frequency_std_hz = 0.0;
-  /// Standard deviation of damping_ratio, from the fit's covariance.
+  /// Standard deviation of damping_ratio, the same way.
   double damping_std = 0.0;
   /// Standard deviation of amplitude, in the units of the signal.
   double amplitude_std = 0.0;
   /// Signal-to-noise ratio of the mode at the segment start, 10 log10(A² / 2σ²) [dB], with σ
   /// the noise standard deviation of the input samples.
   double snr_db = 0.0;
+  /// Displacement amplitude at the segment start, amplitude / ω_n², in the units of the signal
+  /// times s² (metres for a signal in m/s², multiply by 9.80665 m/s² for one in g): how far the
+  /// mode moves the sensor, what a shaper has to cancel. `amplitude` is the acceleration.
+  double displacement_amplitude = 0.0;
+  /// True for the mode of the result with the largest displacement amplitude (one per result).
+  bool dominant = false;
 
   /// The mode as a validated settle::Mode (throws InvalidArgument if ζ ∉ [0, 1)).
   [[nodiscard]] Mode mode() const;
@@ -120,15 +127,18 @@ struct Segment {
 struct IdentifyOptions {
   /// Estimator.
   IdentifyMethod method = IdentifyMethod::automatic;
-  /// Number of modes wanted (the strongest ones); 0 reports every significant decaying mode.
+  /// Number of modes wanted, the most important by displacement amplitude; 0 reports every
+  /// significant decaying mode.
   std::size_t modes = 0;
   /// Only modes with frequency in this band [Hz] are searched for and reported; the record is
   /// band-limited to just above its upper edge. Absent: up to 1.25 times the highest peak of
   /// the record's spectrum within −30 dB of the strongest (records faster than ~2 kHz are
   /// looked at up to ~900 Hz).
   std::optional<Range> band_hz;
-  /// The window starts at this time [s]; absent: at the decay after the largest motion
-  /// (where the envelope of the band-limited signal first reaches 80 % of its maximum).
+  /// The window starts at this time [s], exactly. Absent: at the start of the free decay,
+  /// found in the record: after the motion before it (where the slowly varying rigid-body
+  /// acceleration comes to rest) and before the next, at the first swing of the decay, then
+  /// moved back as far as the fitted model still explains the samples.
   std::optional<double> start_s;
   /// The window ends no later than this time [s]; absent: the end of the record.
   std::optional<double> end_s;
@@ -160,7 +170,8 @@ struct IdentifyResult {
   IdentifyMethod method = IdentifyMethod::automatic;
   /// The free-decay window.
   Segment segment;
-  /// Decaying modes, sorted by amplitude, dominant first (empty unless status is ok).
+  /// Decaying modes, sorted by frequency, the one with the largest displacement flagged
+  /// `dominant` (empty unless status is ok).
   std::vector<IdentifiedMode> modes;
   /// Oscillations fitted alongside the modes whose decay is not significant (a mains line, a
   /// persistent vibration); not modes, listed for diagnosis.
@@ -201,6 +212,8 @@ struct IdentifyResult {
 
   /// True when status is ok.
   [[nodiscard]] bool ok() const { return status == IdentifyStatus::ok; }
+  /// The mode flagged dominant (largest displacement amplitude), or nullptr without modes.
+  [[nodiscard]] const IdentifiedMode* dominant() const;
   friend bool operator==(const IdentifyResult&, const IdentifyResult&) = default;
 };
 
@@ -262,7 +275,10 @@ std::vector<Stop> find_stops(std::span<const double> time_s,
                              const StopOptions& options = {});
 
 /// Identifies the free decay after every stop of the log: each window runs from the stop to
-/// the next move (options.start_s / end_s further restrict it). One result per stop.
+/// the next move (options.end_s further restricts it), and the decay's start is found inside
+/// it from the signal (the arm still moves when its commands stop: the servo lags, settles);
+/// options.start_s, if later than a stop, starts that window exactly there. One result per
+/// stop, in order (too_few_cycles for a rest of fewer than 16 samples).
 std::vector<IdentifyResult> identify_stops(std::span<const double> time_s,
                                            std::span<const double> signal,
                                            std::span<const std::vector<double>> joints,
