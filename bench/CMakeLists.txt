@@ -21,6 +21,11 @@ settle_warnings(bench_identify)
 add_executable(study_identification study_identification.cpp)
 target_link_libraries(study_identification PRIVATE settle::core)
 settle_warnings(study_identification)
+# The study of docs/identification.md on stops, close modes, clipped and quantised records and
+# split records (measured ones with --data): built, not run by ctest.
+add_executable(study_identification_defects study_identification_defects.cpp)
+target_link_libraries(study_identification_defects PRIVATE settle::core settle::io)
+settle_warnings(study_identification_defects)
 # The physics-vs-quadratic study of docs/pose_model.md (## Physics model): built, not run by ctest.
 add_executable(physics_model_study physics_model_study.cpp)
 target_link_libraries(physics_model_study PRIVATE settle::twin)

@@ -8,6 +8,7 @@
 #include <complex>
 #include <limits>
 #include <numbers>
+#include <optional>
 
 #include "identify_detail.hpp"
 #include "settle/error.hpp"
@@ -175,6 +176,17 @@ std::vector<std::size_t> clipped_samples(std::span<const double> x, double senso
     if (at_extreme && run >= min_run && (quantum == 0.0 || entered || left))
       for (std::size_t k = i; k <= j; ++k) out.push_back(k);
     i = j + 1;
+  }
+  // Once a rail is known, every sample on it is clipped, however briefly the signal touched
+  // it: the last clipped peak of a decay barely reaches the rail, for a sample or two.
+  if (!out.empty()) {
+    const bool top =
+        std::any_of(out.begin(), out.end(), [&](std::size_t k) { return x[k] == *hi; });
+    const bool bottom =
+        std::any_of(out.begin(), out.end(), [&](std::size_t k) { return x[k] == *lo; });
+    out.clear();
+    for (std::size_t k = 0; k < x.size(); ++k)
+      if ((top && x[k] == *hi) || (bottom && x[k] == *lo)) out.push_back(k);
   }
   // An isolated extreme: the largest deviation from the median, both neighbours below half
   // of it and beyond 8 robust standard deviations (1.4826 × MAD) of the record. A
@@ -529,36 +541,22 @@ struct DecayRegion {
 
 // A robot's motion shows in its accelerometer as a slowly varying rigid-body acceleration
 // on which the vibration rides, while a free decay oscillates about a constant (gravity).
-// The motion is what a running mean over one period of the lowest resonance leaves: two
+// The motion is what a running mean over one period of the lowest resonance f_low leaves: two
 // boxcars of one period (a triangle; response sinc²(f / f_low)) null that resonance and pass
 // any mode above it at no more than 4.7 % of its amplitude, while a motion slower than a third
 // of it passes at 74 % or more. Where the mean stays within max(5 noise std, 8 % of the largest
 // vibration) of its level at the end of the record, the arm is at rest; of the quiet stretches
-// at least two periods long, the decay is the one that vibrates most (a rest before the move
-// holds only noise). The lowest resonance is the lowest narrow spectral peak (half-power width
-// below half its frequency; a motion's spectrum is a broad lump). When the strongest peak is
-// broad the motion dominates, and the spectrum of the first difference, in which it is
-// suppressed by the square of its frequency, finds the resonances instead.
-DecayRegion find_decay_region(std::span<const double> u, double rate,
-                              const std::vector<detail::SpectralPeak>& peaks, double fmin_hz,
-                              double fmax_hz, double record_s) {
+// at least two periods long, the decay is the last one that starts vibrating with at least a
+// quarter of the energy of the liveliest (a rest before the move holds only noise; a cruise
+// between two ramps rings too, but the stop is what comes last). Empty when the record is too
+// short for f_low or nothing is quiet.
+std::optional<DecayRegion> quiet_stretch(std::span<const double> u, double rate, double f_low) {
   const DecayRegion whole{0, u.size(), 0};
-  const auto narrow = [](const detail::SpectralPeak& p) {
-    return p.width_hz < 0.5 * p.frequency_hz;
-  };
-  std::vector<detail::SpectralPeak> resonances = peaks;
-  if (resonances.empty() || !narrow(resonances.front()))
-    resonances = detail::spectral_peaks(u, rate, 1.5 / record_s, fmax_hz, true);
-  double f_low = std::numeric_limits<double>::infinity();
-  for (const auto& p : resonances)
-    if (narrow(p) && p.frequency_hz >= fmin_hz && p.frequency_hz <= fmax_hz)
-      f_low = std::min(f_low, p.frequency_hz);
-  if (!std::isfinite(f_low)) return whole;
   const auto block = static_cast<std::size_t>(std::max(1.0, std::floor(rate / (32.0 * f_low))));
   const double rate_b = rate / static_cast<double>(block);
   const std::size_t n = u.size() / block;
   const auto period = static_cast<std::size_t>(std::max(2.0, std::round(rate_b / f_low)));
-  if (n < 6 * period) return whole;
+  if (n < 6 * period) return std::nullopt;
   std::vector<double> ub(n);
   for (std::size_t j = 0; j < n; ++j) {
     double s = 0.0;
@@ -610,25 +608,82 @@ DecayRegion find_decay_region(std::span<const double> u, double rate,
     if (r.end - r.begin >= 2 * len) runs.push_back(r);
     c = e;
   }
-  if (runs.empty() || (runs.size() == 1 && runs[0].begin == 0 && runs[0].end == n)) return whole;
-  const Run* best = nullptr;
-  double best_energy = -1.0;
-  for (const Run& r : runs) {
-    double energy = 0.0;
-    for (std::size_t c = r.begin; c < std::min(r.end, r.begin + 4 * len); ++c) {
+  if (runs.empty()) return std::nullopt;
+  if (runs.size() == 1 && runs[0].begin == 0 && runs[0].end == n) return whole;
+  std::vector<double> energy(runs.size(), 0.0);
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    for (std::size_t c = runs[i].begin; c < std::min(runs[i].end, runs[i].begin + 4 * len); ++c) {
       const double v = ub[c] - (c >= lo && c <= hi ? m[c] : level);
-      energy += v * v;
-    }
-    if (energy > best_energy) {
-      best_energy = energy;
-      best = &r;
+      energy[i] += v * v;
     }
   }
+  const double most = *std::max_element(energy.begin(), energy.end());
+  const Run* best = nullptr;
+  for (std::size_t i = 0; i < runs.size(); ++i)
+    if (energy[i] >= 0.25 * most) best = &runs[i];
   DecayRegion out;
   out.begin = best->begin * block;
   out.end = best->end == n ? u.size() : best->end * block;
   out.earliest = (best->begin - std::min(best->begin, len)) * block;
   return out;
+}
+
+// The free decay between motions (quiet_stretch), for the lowest resonance of the record. Its
+// candidates are the narrow spectral peaks (half-power width below half the frequency; a
+// motion's spectrum is a broad lump) of the record and of its first difference (in which a
+// motion is suppressed by its frequency against the modes), lowest first; the sidelobes and
+// fringes of a move's spectrum can be narrow too, so a candidate is taken only when the
+// stretch it finds holds it: a resonance rings on after the motion, a fringe of the motion
+// does not.
+DecayRegion find_decay_region(std::span<const double> u, double rate,
+                              const std::vector<detail::SpectralPeak>& peaks, double fmin_hz,
+                              double fmax_hz, double record_s) {
+  const DecayRegion whole{0, u.size(), 0};
+  const auto narrow = [](const detail::SpectralPeak& p) {
+    return p.width_hz < 0.5 * p.frequency_hz;
+  };
+  std::vector<double> candidates;
+  const auto collect = [&](const std::vector<detail::SpectralPeak>& list) {
+    for (const auto& p : list)
+      if (narrow(p) && p.frequency_hz >= fmin_hz && p.frequency_hz <= fmax_hz)
+        candidates.push_back(p.frequency_hz);
+  };
+  collect(peaks);
+  if (peaks.empty() || !narrow(peaks.front()))
+    collect(detail::spectral_peaks(u, rate, 1.5 / record_s, fmax_hz, true));
+  std::sort(candidates.begin(), candidates.end());
+  candidates.erase(std::unique(candidates.begin(), candidates.end(),
+                               [](double a, double b) { return std::abs(a - b) < 0.02 * b; }),
+                   candidates.end());
+  // Candidates are tried lowest first until one gives a stretch; that stretch's own spectrum
+  // then names the next candidate (its lowest narrow peak) until the candidate rings in it.
+  std::size_t next = 0;
+  double f_low = 0.0;
+  for (int step = 0; step < 16; ++step) {
+    if (f_low <= 0.0) {
+      if (next >= candidates.size()) break;
+      f_low = candidates[next++];
+    }
+    const std::optional<DecayRegion> region = quiet_stretch(u, rate, f_low);
+    if (!region) {
+      f_low = 0.0;
+      continue;
+    }
+    if (region->begin == 0 && region->end == u.size()) return whole;
+    const std::span<const double> stretch = u.subspan(region->begin, region->end - region->begin);
+    const double stretch_s = static_cast<double>(stretch.size()) / rate;
+    const auto held = detail::spectral_peaks(stretch, rate, 1.5 / stretch_s, fmax_hz);
+    double lowest = 0.0;
+    for (const auto& p : held) {
+      if (p.relative_amplitude < 0.03 || !narrow(p) || p.frequency_hz < fmin_hz) continue;
+      if (std::abs(p.frequency_hz - f_low) <= std::max(0.05 * f_low, 2.0 / stretch_s))
+        return *region;
+      if (p.frequency_hz > f_low && (lowest == 0.0 || p.frequency_hz < lowest))
+        lowest = p.frequency_hz;
+    }
+    f_low = lowest;  // 0: back to the next candidate of the record
+  }
+  return whole;
 }
 
 // Wilson–Hilferty approximation of the upper quantile of χ² with k degrees of freedom at
@@ -638,49 +693,106 @@ double chi2_quantile(double k, double z) {
   return k * std::pow(1.0 - a + z * std::sqrt(a), 3.0);
 }
 
-// How far before the window's start the fitted model still explains the record. Filtered
-// samples are formed backwards from the start (same filter, same phase) and their residuals
-// against the model tested in blocks of a quarter period of the slowest fitted oscillation: the
-// first block whose residual power exceeds the fit's residual variance by its 0.1 % χ² point
-// ends the extension (a motion, an impact, the rest before it). Returns the number of input
-// samples the start moves back, a multiple of the decimation factor, never below `earliest`.
-std::size_t extend_back(std::span<const double> u0, std::size_t skip, std::size_t earliest,
-                        const Decimator& dec, double offset0, const ModelFit& fit, double rate) {
-  if (skip <= earliest || fit.components.empty() || !(fit.noise_var > 0.0)) return 0;
-  double omega_min = std::numeric_limits<double>::infinity();
-  for (const Component& c : fit.components) omega_min = std::min(omega_min, c.omega);
-  const std::size_t factor = dec.factor;
-  const double grid_rate = rate / static_cast<double>(factor);
-  const auto block =
-      static_cast<std::size_t>(std::clamp(std::ceil(0.5 * kPi * grid_rate / omega_min), 3.0, 1e6));
-  const double limit = chi2_quantile(static_cast<double>(block), 3.09);
-  const double delay = static_cast<double>(dec.delay());
-  std::size_t moved = 0;
-  for (;;) {
-    const std::size_t j0 = moved / factor;
-    double q = 0.0;
-    bool inside = true;
-    for (std::size_t k = 1; k <= block && inside; ++k) {
-      const std::size_t back = (j0 + k) * factor;
-      if (back > skip - earliest || skip - back + dec.taps.size() > u0.size()) {
-        inside = false;
-        break;
-      }
-      const std::size_t begin = skip - back;
-      double y = 0.0;
-      for (std::size_t m = 0; m < dec.taps.size(); ++m) y += dec.taps[m] * u0[begin + m];
-      const double tau = (delay - static_cast<double>(back)) / rate;
-      double model = fit.offset;
-      for (const Component& c : fit.components)
-        model += std::exp(-c.sigma * tau) *
-                 (c.a * std::cos(c.omega * tau) + c.b * std::sin(c.omega * tau));
-      const double r = y - offset0 - model;
-      q += r * r / fit.noise_var;
-    }
-    if (!inside || q > limit) break;
-    moved = (j0 + block) * factor;
+// The residual of the model at grid sample j (j < 0: before the window's start), formed from
+// the raw samples with the window's filter and phase.
+double residual_at(std::span<const double> u0, std::size_t skip, std::ptrdiff_t j,
+                   const Decimator& dec, double offset0, const ModelFit& fit, double rate) {
+  const std::ptrdiff_t begin =
+      static_cast<std::ptrdiff_t>(skip) + j * static_cast<std::ptrdiff_t>(dec.factor);
+  double y = 0.0;
+  for (std::size_t m = 0; m < dec.taps.size(); ++m)
+    y += dec.taps[m] * u0[static_cast<std::size_t>(begin) + m];
+  const double tau = (static_cast<double>(dec.delay()) +
+                      static_cast<double>(j * static_cast<std::ptrdiff_t>(dec.factor))) /
+                     rate;
+  double model = fit.offset;
+  for (const Component& c : fit.components)
+    model +=
+        std::exp(-c.sigma * tau) * (c.a * std::cos(c.omega * tau) + c.b * std::sin(c.omega * tau));
+  return y - offset0 - model;
+}
+
+// Two tests of whether the model explains a stretch of residuals: their power over a quarter
+// period of the slowest oscillation against the fit's residual variance (0.1 % χ² point), and
+// their mean over a whole period against its standard deviation (4 σ; the noise's density
+// near DC is noise_correction times its variance). A misfit of the modes themselves (a mode
+// drifting with amplitude) is oscillatory and averages out of the mean; a motion, a servo's
+// exponential settling, an impact does not.
+struct Consistency {
+  std::size_t block = 3, period = 3;
+  double chi2_limit = 0.0, var = 0.0, mean_var = 0.0;
+  Consistency(const ModelFit& fit, double grid_rate, double noise_correction) {
+    double omega_min = std::numeric_limits<double>::infinity();
+    for (const Component& c : fit.components) omega_min = std::min(omega_min, c.omega);
+    block = static_cast<std::size_t>(
+        std::clamp(std::ceil(0.5 * kPi * grid_rate / omega_min), 3.0, 1e6));
+    period =
+        std::max(block, static_cast<std::size_t>(std::round(2.0 * kPi * grid_rate / omega_min)));
+    chi2_limit = chi2_quantile(static_cast<double>(block), 3.09);
+    var = fit.noise_var;
+    mean_var = fit.noise_var * noise_correction / static_cast<double>(period);
   }
-  return moved;
+  [[nodiscard]] bool power_ok(std::span<const double> r) const {
+    double q = 0.0;
+    for (double v : r) q += v * v / var;
+    return q <= chi2_limit;
+  }
+  [[nodiscard]] bool mean_ok(std::span<const double> r, double limit2 = 16.0) const {
+    double m = 0.0;
+    for (double v : r) m += v;
+    m /= static_cast<double>(r.size());
+    return m * m <= limit2 * mean_var;
+  }
+};
+
+// How far before the window's start the fitted model still explains the record: blocks of a
+// quarter period are added backwards while both tests of Consistency pass over them (the mean
+// over the last whole period, the window's own first samples included). Returns the number of
+// input samples the start moves back, a multiple of the decimation factor, never below
+// `earliest`.
+std::size_t extend_back(std::span<const double> u0, std::size_t skip, std::size_t earliest,
+                        const Decimator& dec, double offset0, const ModelFit& fit, double rate,
+                        double noise_correction) {
+  if (skip <= earliest || fit.components.empty() || !(fit.noise_var > 0.0)) return 0;
+  const std::size_t factor = dec.factor;
+  const Consistency test(fit, rate / static_cast<double>(factor), noise_correction);
+  // Residuals, latest first: the window's first period, then the blocks added before it.
+  std::vector<double> res;
+  for (std::size_t j = 0; j < test.period; ++j) {
+    if (skip + j * factor + dec.taps.size() > u0.size()) return 0;
+    res.push_back(residual_at(u0, skip, static_cast<std::ptrdiff_t>(j), dec, offset0, fit, rate));
+  }
+  std::reverse(res.begin(), res.end());
+  std::size_t blocks = 0;
+  for (;;) {
+    const std::size_t back = (blocks + 1) * test.block * factor;
+    if (back > skip - earliest) break;
+    std::vector<double> block;
+    for (std::size_t k = 1; k <= test.block; ++k) {
+      const auto j = -static_cast<std::ptrdiff_t>(blocks * test.block + k);
+      block.push_back(residual_at(u0, skip, j, dec, offset0, fit, rate));
+    }
+    if (!test.power_ok(block)) break;
+    res.insert(res.end(), block.begin(), block.end());
+    if (!test.mean_ok(std::span<const double>(res).last(test.period))) break;
+    ++blocks;
+  }
+  return blocks * test.block * factor;
+}
+
+// How many whole periods at the window's start the model does not explain by its mean (a
+// settling motion, the tail of the move): the start moves past them, at most a quarter of the
+// window. Returns the number of input samples, a multiple of the decimation factor.
+std::size_t trim_front(const Samples& fitted, const ModelFit& fit, std::size_t factor,
+                       double noise_correction) {
+  if (fit.components.empty() || !(fit.noise_var > 0.0) || !fitted.uniform) return 0;
+  const Consistency test(fit, fitted.rate_hz, noise_correction);
+  const std::vector<double> r = detail::residuals(fitted, fit.offset, fit.components);
+  std::size_t periods = 0;
+  while ((periods + 1) * test.period <= r.size() / 4 &&
+         !test.mean_ok(std::span<const double>(r).subspan(periods * test.period, test.period), 9.0))
+    ++periods;
+  return periods * test.period * factor;
 }
 
 // The components re-referenced to a start `shift_s` earlier: Re(C e^{λτ}) = Re(C' e^{λτ'}),
@@ -919,7 +1031,7 @@ ModelFit peak_method_modes(const Samples& grid, IdentifyMethod method, std::size
     // Where the window is long enough, the band also stops short of the harmonics (2f: a real
     // structure's decay is not a pure sinusoid, and a harmonic 30 dB down, invisible next to
     // a stronger mode, still flattens the peaks) and of f/2.
-    double below = 0.0, above = 0.0, gap = 0.0;
+    double below = 0.0, above = 0.0, gap = 0.0, attenuation = 50.0;
     Decimator bp;
     for (const bool harmonics : {true, false}) {
       below = harmonics ? std::max(found_below, 0.5 * f) : found_below;
@@ -928,11 +1040,15 @@ ModelFit peak_method_modes(const Samples& grid, IdentifyMethod method, std::size
       gap = std::numeric_limits<double>::infinity();
       if (below > 0.0) gap = std::min(gap, f - below);
       if (above > 0.0) gap = std::min(gap, above - f);
-      bp = std::isfinite(gap)
-               ? detail::design_bandpass(grid.rate_hz, below > 0.0 ? 0.5 * (below + f) : 0.0,
-                                         above > 0.0 ? 0.5 * (f + above) : 0.0, 0.6 * gap)
-               : detail::design_bandpass(grid.rate_hz, 0.0, 0.0, 1.0);
+      bp = std::isfinite(gap) ? detail::design_bandpass(
+                                    grid.rate_hz, below > 0.0 ? 0.5 * (below + f) : 0.0,
+                                    above > 0.0 ? 0.5 * (f + above) : 0.0, 0.6 * gap, attenuation)
+                              : detail::design_bandpass(grid.rate_hz, 0.0, 0.0, 1.0);
       if (!harmonics || 4 * bp.taps.size() <= grid.size()) break;
+      // Without the harmonics, a 40 dB stopband: a neighbour within 10 dB of the mode leaks
+      // at −50 dB, far below what moves a peak, and the filter is a quarter shorter.
+      bp = detail::design_bandpass(grid.rate_hz, 0.0, 0.0, 1.0);
+      attenuation = 40.0;
     }
     if (2 * bp.taps.size() > grid.size()) {
       const double neighbour =
@@ -1274,7 +1390,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   std::size_t order = 0;
   double floor_std = 0.0;
   std::string peak_note;
-  bool extended = false;
+  bool extended = false, trimmed = false, transient = false;
   const auto threshold_of = [](std::size_t samples) {
     // Significance: a component must carry this many times the noise variance in energy.
     // A component fitted to white noise collects about 2 ln N (the largest of N periodogram
@@ -1282,7 +1398,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     // modes out (none in the white-noise tests) while a mode at 0 dB SNR passes easily.
     return 2.0 * std::log(static_cast<double>(samples)) + 20.0;
   };
-  for (int pass = 0; pass < 4; ++pass) {
+  for (int pass = 0; pass < 5; ++pass) {
     if (fitted.size() < 12) return too_short(start, end);
     const double threshold = threshold_of(fitted.size());
     switch (options.method) {
@@ -1356,12 +1472,41 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     floor_std =
         std::max(detail::periodogram_noise_std(detail::residuals(grid, fit.offset, fit.components)),
                  std::sqrt(noise_floor_var));
-    if (peak_method || fit.components.empty()) break;
-    // The start found from the envelope may lie after the decay's true start (a beat, the
-    // conservative end of a motion): extend it back while the model explains the samples.
+    if (fit.components.empty()) break;
+    if (peak_method) {
+      // The peaks follow what is left of a motion at the start as readily as the mode: the
+      // same trim of the start as for the model-based methods (trim_front).
+      if (!options.start_s && !trimmed && fitted.uniform) {
+        trimmed = true;
+        const std::size_t ahead = trim_front(fitted, fit, factor, dec.noise_correction());
+        if (ahead > 0 && skip + ahead + 64 < u0.size()) {
+          skip += ahead;
+          build();
+          continue;
+        }
+      }
+      break;
+    }
+    // The start found from the envelope may lie inside what is left of the motion (a servo
+    // settling onto its target): move it past the periods the model does not explain. Or it
+    // may lie after the decay's true start (a beat, the conservative end of a motion): extend
+    // it back while the model explains the samples.
+    if (!options.start_s && !trimmed && fitted.uniform) {
+      trimmed = true;
+      const std::size_t ahead = trim_front(fitted, fit, factor, dec.noise_correction());
+      if (ahead > 0 && skip + ahead + 64 < u0.size()) {
+        skip += ahead;
+        earliest = skip;
+        transient = true;
+        fit.components = shifted(fit.components, -static_cast<double>(ahead) / rate);
+        build();
+        continue;
+      }
+    }
     if (!options.start_s && !extended && fitted.uniform) {
       extended = true;
-      const std::size_t back = extend_back(u0, skip, earliest, dec, offset0, fit, rate);
+      const std::size_t back =
+          extend_back(u0, skip, earliest, dec, offset0, fit, rate, dec.noise_correction());
       if (back > 0) {
         skip -= back;
         fit.components = shifted(fit.components, static_cast<double>(back) / rate);
@@ -1422,8 +1567,45 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   Outcome outcome;
   const double fit_duration = fitted.tau.back() - fitted.tau.front() + 1.0 / grid.rate_hz;
   const double noise_correction = dec.noise_correction();
-  const std::vector<Drift> drift =
+  std::vector<Drift> drift =
       drift_of(fitted, fit, threshold_of(fitted.size()), floor_std * floor_std, noise_correction);
+  // The Matrix Pencil is a subspace estimate: on a record that is not exactly its model (a
+  // drifting mode) it can sit away from the least-squares fit by more than the noise allows.
+  // Its distance from that fit, seeded by it, is part of its uncertainty.
+  if (options.method == IdentifyMethod::matrix_pencil && !fit.components.empty()) {
+    const ModelFit refined = detail::nonlinear_fit(fitted, fit.components, fit.offset, 30);
+    for (std::size_t k = 0; k < fit.components.size() && k < refined.components.size(); ++k) {
+      const PoleEstimate a = pole_estimate(fit.components[k], Eigen::Matrix4d::Zero());
+      const PoleEstimate b = pole_estimate(refined.components[k], Eigen::Matrix4d::Zero());
+      if (std::abs(b.frequency_hz - a.frequency_hz) > 0.1 * a.frequency_hz) continue;
+      drift[k].frequency_var += std::pow(b.frequency_hz - a.frequency_hz, 2);
+      drift[k].damping_var += std::pow(b.damping - a.damping, 2);
+    }
+  }
+  // Where a transient had to be cut from the window's start (a settling motion), what is left
+  // of it is within the noise but still pulls the fit: the change of the modes when the window
+  // starts one period later is part of their uncertainty.
+  if (transient && model_based && fitted.uniform && !fit.components.empty()) {
+    const Consistency test(fit, fitted.rate_hz, noise_correction);
+    if (fitted.size() > 4 * test.period) {
+      Samples later;
+      later.rate_hz = fitted.rate_hz;
+      const double tau0 = fitted.tau[test.period];
+      for (std::size_t i = test.period; i < fitted.size(); ++i) {
+        later.tau.push_back(fitted.tau[i] - tau0);
+        later.y.push_back(fitted.y[i]);
+      }
+      const ModelFit alt =
+          detail::nonlinear_fit(later, shifted(fit.components, -tau0), fit.offset, 30);
+      for (std::size_t k = 0; k < fit.components.size() && k < alt.components.size(); ++k) {
+        const PoleEstimate a = pole_estimate(fit.components[k], Eigen::Matrix4d::Zero());
+        const PoleEstimate b = pole_estimate(alt.components[k], Eigen::Matrix4d::Zero());
+        if (std::abs(b.frequency_hz - a.frequency_hz) > 0.1 * a.frequency_hz) continue;
+        drift[k].frequency_var += std::pow(b.frequency_hz - a.frequency_hz, 2);
+        drift[k].damping_var += std::pow(b.damping - a.damping, 2);
+      }
+    }
+  }
   for (std::size_t k = 0; k < fit.components.size(); ++k) {
     const Component& c = fit.components[k];
     const std::complex<double> gain = dec.gain({-c.sigma, c.omega});

@@ -105,11 +105,13 @@ double mean_of(std::span<const double> y) {
   return y.empty() ? 0.0 : m / static_cast<double>(y.size());
 }
 
-// An extremum of the decay: time [s] and value (parabolic refinement of a sample extremum).
+// An extremum of the decay: time [s] and value (a least-squares parabola through the samples
+// around a sample extremum), with their variances per unit noise variance.
 struct Extremum {
   double time_s = 0.0;
   double value = 0.0;
-  double curvature = 0.0;  // y[i−1] − 2y[i] + y[i+1] of the three samples around it
+  double time_var = 0.0;   // var(time) / σ² [s² per unit²]
+  double value_var = 0.0;  // var(value) / σ²
 };
 
 // The extrema of successive half-cycles of uniform samples, split by a Schmitt trigger of
@@ -133,15 +135,48 @@ std::vector<Extremum> half_cycle_extrema(const Samples& s, double mean, double h
       best = i;
     }
   }
+  // The parabola spans ±1/8 of a period (the half-period from the sample extrema): through
+  // three samples only, an oversampled peak's top follows the noise, and the largest of the
+  // noisy samples near it reads high by a fraction of the noise, more for the small late peaks
+  // (which biases the decrement). Over ±T/8 the cosine's quartic term is 1.6 % of the
+  // curvature, the same fraction for every peak: no bias in their ratio.
+  std::vector<std::size_t> gaps;
+  for (std::size_t k = 1; k < raw.size(); ++k) gaps.push_back(raw[k] - raw[k - 1]);
+  std::size_t half = 8;
+  if (!gaps.empty()) {
+    std::nth_element(gaps.begin(), gaps.begin() + static_cast<std::ptrdiff_t>(gaps.size() / 2),
+                     gaps.end());
+    half = gaps[gaps.size() / 2];
+  }
+  const auto reach = static_cast<std::ptrdiff_t>(std::max<std::size_t>(1, (half + 2) / 4));
   // The last half-cycle is open (the record ends inside it); the first may be cut by the
   // window start, recognisable by its extremum on the first sample.
   for (const std::size_t i : raw) {
     if (i == 0 || i + 1 >= n) continue;
-    const double y0 = s.y[i - 1] - mean, y1 = s.y[i] - mean, y2 = s.y[i + 1] - mean;
-    const double den = y0 - 2.0 * y1 + y2;
-    const double shift = den != 0.0 ? std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5) : 0.0;
+    const auto c = static_cast<std::ptrdiff_t>(i);
+    const std::ptrdiff_t w = std::min({reach, c, static_cast<std::ptrdiff_t>(n) - 1 - c});
+    // Least squares on x = −w … w (symmetric: the normal equations decouple into (c0, c2), c1).
+    double s0 = 0, s2 = 0, s4 = 0, sy = 0, sxy = 0, sx2y = 0;
+    for (std::ptrdiff_t x = -w; x <= w; ++x) {
+      const double y = s.y[static_cast<std::size_t>(c + x)] - mean;
+      const auto xd = static_cast<double>(x);
+      s0 += 1.0;
+      s2 += xd * xd;
+      s4 += xd * xd * xd * xd;
+      sy += y;
+      sxy += xd * y;
+      sx2y += xd * xd * y;
+    }
+    const double det = s0 * s4 - s2 * s2;
+    const double c0 = (s4 * sy - s2 * sx2y) / det, c2 = (s0 * sx2y - s2 * sy) / det;
+    const double c1 = sxy / s2;
+    const double shift =
+        c2 != 0.0 ? std::clamp(-c1 / (2.0 * c2), -static_cast<double>(w), static_cast<double>(w))
+                  : 0.0;
+    const double h2 = 1.0 / (s.rate_hz * s.rate_hz);
     out.push_back({s.tau[0] + (static_cast<double>(i) + shift) / s.rate_hz,
-                   y1 - 0.25 * (y0 - y2) * shift, den});
+                   c0 + c1 * shift + c2 * shift * shift,
+                   h2 / (s2 * 4.0 * std::max(c2 * c2, 1e-300)), s4 / det});
   }
   if (out.size() < 3) return out;
   std::vector<double> first;
@@ -482,7 +517,10 @@ ModelFit log_decrement(const Samples& s, double noise_std) {
   const VectorXd res = lp - x * beta;
   const double s2 =
       (w.array() * res.array().square()).sum() / std::max(1.0, static_cast<double>(q) - 2.0);
-  const MatrixXd cov = s2 * xtwx.inverse();
+  // Successive half peak-to-peaks share an extremum: their errors are correlated (ρ = 1/2 for
+  // equal spreads), which for a slope over many of them doubles the variance the independent-
+  // error formula gives.
+  const MatrixXd cov = 2.0 * s2 * xtwx.inverse();
   return peak_method_fit(s, -beta(1), omega, cov(1, 1), var_omega);
 }
 
@@ -513,15 +551,12 @@ ModelFit two_peak(const Samples& s, double noise_std) {
   const double zeta = delta / std::sqrt(4.0 * kPi * kPi + delta * delta);
   const double omega_n = omega_d / std::sqrt(1.0 - zeta * zeta);
   const double sigma = zeta * omega_n;
-  // Spread by propagating the sample noise: a peak value carries σ_n, a parabolic peak time
-  // σ_n h / (√2 |y₋ − 2y₀ + y₊|) (h the sample interval).
-  const double h = 1.0 / s.rate_hz;
-  const double st1 = noise_std * h / (std::sqrt(2.0) * std::max(std::abs(p1->curvature), 1e-300));
-  const double st2 = noise_std * h / (std::sqrt(2.0) * std::max(std::abs(p2->curvature), 1e-300));
-  const double var_period = st1 * st1 + st2 * st2;
+  // Spread by propagating the sample noise through the peaks' parabolas.
+  const double n2 = noise_std * noise_std;
+  const double var_period = n2 * (p1->time_var + p2->time_var);
   const double var_omega = std::pow(omega_d / period, 2) * var_period;
   const double var_delta =
-      noise_std * noise_std * (1.0 / (p1->value * p1->value) + 1.0 / (p2->value * p2->value));
+      n2 * (p1->value_var / (p1->value * p1->value) + p2->value_var / (p2->value * p2->value));
   // σ = δ / T_d: both contribute.
   double var_sigma = var_delta / (period * period) + std::pow(sigma / period, 2) * var_period;
   double var_omega_total = var_omega;
