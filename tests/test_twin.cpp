@@ -217,6 +217,47 @@ TEST(TwinIdentified, Cr16MoveReproducesTheModalAnalysis) {
   EXPECT_NEAR(m.damping_ratio, z, 0.25 * z) << m.to_string();
 }
 
+// A cycloidal 0.8 s move of the CR16 with 8 kg, recorded at 3 kHz, identified as `settle
+// identify` sees a bare record: no start given, the move's acceleration 30 times the residual
+// vibration. The decay's start must be found after the move, and the first mode's damping is
+// then the modal one (docs/identification.md: a window starting inside the move read
+// ζ 0.0036–0.0049 against 0.0113), for the harmonic-drive twin and the linear-joint one.
+TEST(TwinIdentified, CycloidalStopWithoutAStartGivesTheModalDamping) {
+  const std::vector<double> from = deg({0, 10, 20, 0, 10, 0}), to = deg({25, 45, 40, 20, 30, 15});
+  JointCommand cmd;
+  cmd.position_rad.assign(6, {});
+  for (int i = 0; i <= 800; ++i) {
+    const double t = i / 1000.0,
+                 s = t / 0.8 - std::sin(2 * std::numbers::pi * t / 0.8) / (2 * std::numbers::pi);
+    cmd.time_s.push_back(t);
+    for (std::size_t j = 0; j < 6; ++j)
+      cmd.position_rad[j].push_back(from[j] + s * (to[j] - from[j]));
+  }
+  for (const char* name : {"cr16", "cr16-linear"}) {
+    const Robot robot = load_robot(name, 8);
+    TwinConfig config;
+    config.seed = test::seed();
+    config.accelerometer.sample_rate_hz = 3000;
+    const SimulationLog log = simulate(robot, config, cmd, 2.0);
+    const ModalAnalysis truth = robot.modes(to);
+    const std::vector<std::vector<double>> axes(log.acc_mps2.begin(), log.acc_mps2.end());
+    const IdentifyResult r = identify_principal(log.time_s, axes);
+    ASSERT_TRUE(r.ok()) << name << ": " << r.message;
+    EXPECT_GE(r.segment.start_s, 0.8) << name;  // after the move
+    EXPECT_LT(r.segment.start_s, 0.9) << name;  // but not long after
+    const IdentifiedMode* m = nullptr;
+    for (const IdentifiedMode& c : r.modes)
+      if (!m || std::abs(c.frequency_hz - truth.modes[0].frequency_hz) <
+                    std::abs(m->frequency_hz - truth.modes[0].frequency_hz))
+        m = &c;
+    ASSERT_NE(m, nullptr) << name;
+    EXPECT_NEAR(m->frequency_hz, truth.modes[0].frequency_hz, 0.005 * truth.modes[0].frequency_hz)
+        << name;
+    EXPECT_NEAR(m->damping_ratio, truth.modes[0].damping_ratio, 0.1 * truth.modes[0].damping_ratio)
+        << name << ": " << m->to_string();
+  }
+}
+
 TEST(TwinIdentified, RigSwingReproducesThePapersMode) {
   const Robot rig = load_robot("rig", 0);
   const JointCommand cmd = move({0.0}, {30 * kDeg}, 0.3, 500);
