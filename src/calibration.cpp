@@ -19,12 +19,6 @@ namespace settle {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-/// A mode counts as excited by the stop when its energy A²/(ζf) is at least this share of the
-/// most energetic mode's (extract_calibration()).
-constexpr double kFirstModeEnergyShare = 0.02;
-/// Identified components closer than this fraction of a more energetic one's frequency are
-/// taken as part of it (extract_calibration()).
-constexpr double kSameModeFraction = 0.05;
 
 std::string num(double v) {
   std::ostringstream s;
@@ -286,37 +280,12 @@ CalibrationReport extract_calibration(std::span<const double> time_s,
       if (!r.ok()) {
         reason = std::string(to_string(r.status)) + ": " + r.message;
       } else {
-        // The first mode: the lowest frequency among the modes that carry a real share of the
-        // decay's energy (a weak low line can be noise; a strong high one is a wrist mode).
-        // Energy, not amplitude: a mode's energy in the record is ∝ A²/(ζf). A decay whose
-        // frequency drifts with its amplitude (the harmonic drives' stiffness segments) is
-        // fitted with extra, heavily damped components next to the real mode: a component
-        // within kSameModeFraction of a more energetic one is part of it, not a mode.
-        auto energy = [](const IdentifiedMode& m) {
-          const double decay = std::max(m.damping_ratio, 1e-4) * m.frequency_hz;
-          return m.amplitude * m.amplitude / decay;
-        };
-        std::vector<const IdentifiedMode*> by_energy;
-        for (const IdentifiedMode& m : r.modes) by_energy.push_back(&m);
-        std::stable_sort(by_energy.begin(), by_energy.end(),
-                         [&](const IdentifiedMode* a, const IdentifiedMode* b) {
-                           return energy(*a) > energy(*b);
-                         });
-        std::vector<const IdentifiedMode*> kept;
-        for (const IdentifiedMode* m : by_energy) {
-          bool part_of_stronger = false;
-          for (const IdentifiedMode* k : kept) {
-            part_of_stronger = part_of_stronger || std::abs(m->frequency_hz - k->frequency_hz) <=
-                                                       kSameModeFraction * k->frequency_hz;
-          }
-          if (!part_of_stronger) kept.push_back(m);
-        }
-        const double largest = energy(*kept.front());
-        const IdentifiedMode* best = nullptr;
-        for (const IdentifiedMode* m : kept) {
-          if (energy(*m) < kFirstModeEnergyShare * largest) continue;
-          if (best == nullptr || m->frequency_hz < best->frequency_hz) best = m;
-        }
+        // The mode of the stop: the one identify() flags dominant, the largest displacement
+        // amplitude (acceleration / ω²): what the arm's tool overshoots by, and what a shaper
+        // built from the pose model has to cancel. A decay whose frequency drifts with its
+        // amplitude is fitted with extra components next to the real mode; identify() reports
+        // them as part of it.
+        const IdentifiedMode* best = r.dominant();
         if (best->damping_ratio < 0.0 || best->damping_ratio >= 1.0) {
           reason = "bad-damping: identified damping ratio " + num(best->damping_ratio);
         } else {

@@ -737,11 +737,11 @@ struct Consistency {
     for (double v : r) q += v * v / var;
     return q <= chi2_limit;
   }
-  [[nodiscard]] bool mean_ok(std::span<const double> r, double limit2 = 16.0) const {
+  [[nodiscard]] bool mean_ok(std::span<const double> r) const {
     double m = 0.0;
     for (double v : r) m += v;
     m /= static_cast<double>(r.size());
-    return m * m <= limit2 * mean_var;
+    return m * m <= 16.0 * mean_var;
   }
 };
 
@@ -790,7 +790,7 @@ std::size_t trim_front(const Samples& fitted, const ModelFit& fit, std::size_t f
   const std::vector<double> r = detail::residuals(fitted, fit.offset, fit.components);
   std::size_t periods = 0;
   while ((periods + 1) * test.period <= r.size() / 4 &&
-         !test.mean_ok(std::span<const double>(r).subspan(periods * test.period, test.period), 9.0))
+         !test.mean_ok(std::span<const double>(r).subspan(periods * test.period, test.period)))
     ++periods;
   return periods * test.period * factor;
 }
@@ -846,41 +846,47 @@ struct Drift {
   double damping_var = 0.0;
 };
 
-// Random-effects excess variance of estimates `x` with variances `v` (the between-part
-// variance of DerSimonian & Laird 1986, Controlled Clinical Trials 7:177): 0 unless the
-// scatter's χ² about the weighted mean exceeds its 0.1 % point.
-double excess_variance(const std::vector<double>& x, const std::vector<double>& v) {
+// Variance of estimates `x` (with noise variances `v`) about the reported value `x0` beyond
+// what their noise explains: 0 unless the scatter's χ² about their weighted mean exceeds its
+// 0.01 % point. Beyond it, the mean square distance of the parts from the reported value
+// less their noise: how far the mode over the window lies from what is reported. (The
+// precision-weighted between-part variance of DerSimonian & Laird 1986, Controlled Clinical
+// Trials 7:177, follows the most precise parts and, with four parts of very unequal precision,
+// underestimates a drift several-fold; it is the floor.)
+double excess_variance(const std::vector<double>& x, const std::vector<double>& v, double x0) {
   if (x.size() < 2) return 0.0;
-  double sw = 0.0, sw2 = 0.0, swx = 0.0;
+  // χ² of the scatter about the weighted mean.
+  const auto scatter = [&] {
+    double sw = 0.0, swx = 0.0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      sw += 1.0 / v[i];
+      swx += x[i] / v[i];
+    }
+    double q = 0.0;
+    for (std::size_t i = 0; i < x.size(); ++i) q += (x[i] - swx / sw) * (x[i] - swx / sw) / v[i];
+    return q;
+  };
+  // χ² 0.01 % points for 1 … 3 degrees of freedom (the approximation is poor below 2): a
+  // strict test, so that a constant mode is inflated in one record in several thousand, while
+  // the drift of a real structure exceeds it by orders of magnitude.
+  const auto critical = [](double dof) {
+    return dof < 1.5 ? 15.14 : (dof < 2.5 ? 18.42 : chi2_quantile(dof, 3.72));
+  };
+  const double q = scatter(), dof = static_cast<double>(x.size() - 1);
+  if (q <= critical(dof)) return 0.0;
+  double sw = 0.0, sw2 = 0.0;
   for (std::size_t i = 0; i < x.size(); ++i) {
-    const double w = 1.0 / v[i];
-    sw += w;
-    sw2 += w * w;
-    swx += w * x[i];
+    sw += 1.0 / v[i];
+    sw2 += 1.0 / (v[i] * v[i]);
   }
-  const double mean = swx / sw;
-  double q = 0.0;
-  for (std::size_t i = 0; i < x.size(); ++i) q += (x[i] - mean) * (x[i] - mean) / v[i];
-  const double dof = static_cast<double>(x.size() - 1);
-  // χ² 0.1 % points for 1 … 3 degrees of freedom (the approximation is poor below 2): a
-  // strict test, so that a constant mode is inflated in one record in a thousand, while the
-  // drift of a real structure exceeds it by orders of magnitude.
-  const double critical = dof < 1.5 ? 10.83 : (dof < 2.5 ? 13.82 : chi2_quantile(dof, 3.09));
-  if (q <= critical) return 0.0;
-  // The spread of the parts' values beyond their noise, unweighted: the precision-weighted
-  // estimator (q − dof) / (Σw − Σw²/Σw) of the same paper follows the most precise parts and,
-  // with four parts of very unequal precision, underestimates a drift several-fold.
-  double m = 0.0, vm = 0.0;
+  double ms = 0.0, vm = 0.0;
   for (std::size_t i = 0; i < x.size(); ++i) {
-    m += x[i];
+    ms += (x[i] - x0) * (x[i] - x0);
     vm += v[i];
   }
-  m /= static_cast<double>(x.size());
+  ms /= static_cast<double>(x.size());
   vm /= static_cast<double>(x.size());
-  double var = 0.0;
-  for (double xi : x) var += (xi - m) * (xi - m);
-  var /= dof;
-  return std::max(var - vm, (q - dof) / (sw - sw2 / sw));
+  return std::max(ms - vm, (q - dof) / (sw - sw2 / sw));
 }
 
 // How much the modes vary over the window. The window is cut into equal parts (at most four)
@@ -976,8 +982,9 @@ std::vector<Drift> drift_of(const Samples& s, const ModelFit& fit, double thresh
     }
   }
   for (std::size_t k = 0; k < out.size(); ++k) {
-    out[k].frequency_var = excess_variance(fx[k], fv[k]);
-    out[k].damping_var = excess_variance(zx[k], zv[k]);
+    const PoleEstimate reported = pole_estimate(fit.components[k], Eigen::Matrix4d::Zero());
+    out[k].frequency_var = excess_variance(fx[k], fv[k], reported.frequency_hz);
+    out[k].damping_var = excess_variance(zx[k], zv[k], reported.damping);
   }
   return out;
 }
@@ -1002,7 +1009,7 @@ double displacement_of(double amplitude, double frequency_hz) {
 // the frame of `grid`, with a block-diagonal covariance (offset first).
 ModelFit peak_method_modes(const Samples& grid, IdentifyMethod method, std::size_t wanted,
                            double fmin_hz, double fmax_hz, double threshold, double noise_floor_var,
-                           std::string& note) {
+                           std::string& note, std::vector<double>& tried_hz) {
   ModelFit out;
   const double duration = grid.tau.back() - grid.tau.front();
   const auto peaks =
@@ -1099,8 +1106,11 @@ ModelFit peak_method_modes(const Samples& grid, IdentifyMethod method, std::size
     c.a = amp.real();
     c.b = -amp.imag();
     if (!(detail::component_energy(grid, c) >=
-          threshold * std::max(noise * noise, noise_floor_var)))
+          threshold * std::max(noise * noise, noise_floor_var))) {
+      tried_hz.push_back(f);  // read, but not significant
       continue;
+    }
+    tried_hz.push_back(-f);  // read: checked against what is reported
     Eigen::Matrix4d b = f1.covariance.size() ? Eigen::Matrix4d(f1.covariance.block<4, 4>(1, 1))
                                              : Eigen::Matrix4d::Zero();
     b.block<2, 2>(2, 2) /= std::norm(g);
@@ -1390,6 +1400,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   std::size_t order = 0;
   double floor_std = 0.0;
   std::string peak_note;
+  std::vector<double> peak_candidates;  // the peak methods' readings (< 0: significant)
   bool extended = false, trimmed = false, transient = false;
   const auto threshold_of = [](std::size_t samples) {
     // Significance: a component must carry this many times the noise variance in energy.
@@ -1436,7 +1447,7 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
       case IdentifyMethod::log_decrement:
       case IdentifyMethod::two_peak:
         fit = peak_method_modes(grid, options.method, options.modes, fmin, f_report_hi, threshold,
-                                noise_floor_var, peak_note);
+                                noise_floor_var, peak_note, peak_candidates);
         order = fit.order;
         break;
     }
@@ -1673,6 +1684,19 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   std::sort(outcome.modes.begin(), outcome.modes.end(), by_frequency);
   std::sort(outcome.persistent.begin(), outcome.persistent.end(), by_frequency);
   result.persistent = outcome.persistent;
+  // A reading of the peak methods that gave no mode says why.
+  for (const double c : peak_candidates) {
+    const double f = std::abs(c);
+    const bool reported = std::any_of(
+        outcome.modes.begin(), outcome.modes.end(),
+        [&](const IdentifiedMode& m) { return std::abs(m.frequency_hz - f) < 0.1 * f; });
+    if (reported) continue;
+    peak_note += std::string(peak_note.empty() ? "" : "; ") + "the oscillation near " + fmt(f) +
+                 " Hz gives no mode by its peaks (" +
+                 (c > 0.0 ? "they carry no significant energy"
+                          : "no decay or too few cycles they can tell from the noise") +
+                 "); auto or nls fit it from every sample";
+  }
   const std::string where =
       " in " + fmt(result.segment.start_s) + " .. " + fmt(result.segment.end_s) + " s";
   if (outcome.modes.empty()) {
@@ -1713,6 +1737,8 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
     } else {
       why += ": nothing rises above the noise (" + fmt(result.noise_std) + " rms)";
     }
+    if (peak_method && !peak_note.empty() && why.find(peak_note) == std::string::npos)
+      why += "; " + peak_note;
     return finish(IdentifyStatus::no_decaying_mode, why);
   }
   result.modes = outcome.modes;

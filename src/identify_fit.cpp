@@ -495,8 +495,19 @@ ModelFit log_decrement(const Samples& s, double noise_std) {
   const double km = k.mean(), tm = t.mean();
   const double skk = (k.array() - km).square().sum();
   const double half_period = ((k.array() - km) * (t.array() - tm)).sum() / skk;
-  const double t_res = ((t.array() - tm) - half_period * (k.array() - km)).square().sum();
-  const double var_half = t_res / (static_cast<double>(m) - 2.0) / skk;
+  const VectorXd t_resid = (t.array() - tm) - half_period * (k.array() - km);
+  const double t_res = t_resid.squaredNorm();
+  // Residuals correlated from one extremum to the next (a weaker line beating with the mode
+  // shifts successive extrema alike) make the slope less certain than the independent-error
+  // formula says: by 1 + 2ρ₁ for a lag-one correlation ρ₁ ≥ 0.
+  const auto lag_one = [](const VectorXd& r) {
+    double num = 0.0;
+    for (Eigen::Index i = 1; i < r.size(); ++i) num += r(i) * r(i - 1);
+    const double den = r.squaredNorm();
+    return den > 0.0 ? std::clamp(num / den, 0.0, 0.9) : 0.0;
+  };
+  const double var_half =
+      t_res / (static_cast<double>(m) - 2.0) / skk * (1.0 + 2.0 * lag_one(t_resid));
   const double omega = kPi / half_period;
   const double var_omega = omega * omega / (half_period * half_period) * var_half;
   // Decay: the logarithm of half the peak-to-peak of successive extrema (free of the offset;
@@ -517,10 +528,11 @@ ModelFit log_decrement(const Samples& s, double noise_std) {
   const VectorXd res = lp - x * beta;
   const double s2 =
       (w.array() * res.array().square()).sum() / std::max(1.0, static_cast<double>(q) - 2.0);
-  // Successive half peak-to-peaks share an extremum: their errors are correlated (ρ = 1/2 for
-  // equal spreads), which for a slope over many of them doubles the variance the independent-
-  // error formula gives.
-  const MatrixXd cov = 2.0 * s2 * xtwx.inverse();
+  // Successive half peak-to-peaks share an extremum: their errors are correlated (ρ₁ = 1/2 for
+  // equal spreads, more with a beat), which for a slope over many of them raises the variance
+  // the independent-error formula gives by 1 + 2ρ₁ (at least the shared extremum's factor 2).
+  const VectorXd wres = w.array().sqrt() * res.array();
+  const MatrixXd cov = std::max(2.0, 1.0 + 2.0 * lag_one(wres)) * s2 * xtwx.inverse();
   return peak_method_fit(s, -beta(1), omega, cov(1, 1), var_omega);
 }
 

@@ -243,7 +243,8 @@ TEST(IdentifySynthetic, SpreadMatchesReportedStdAndTheBound) {
   const double rate = 1000.0, duration = 1.5, sigma = noise_for(1.0, 20.0);
   const auto bound = cramer_rao_bound(std::vector<IdentifiedMode>{{10.0, 0.02, 1.0, 0.4}}, rate,
                                       static_cast<std::size_t>(rate * duration), sigma);
-  double se_f = 0, se_z = 0, sv_f = 0, sv_z = 0;
+  double se_f = 0, se_z = 0;
+  std::vector<double> sd_f, sd_z;
   const int trials = 80;
   for (int k = 0; k < trials; ++k) {
     const IdentifyResult r = identify(decay({m}, rate, duration, 1.0, sigma, 0.0, rng), rate);
@@ -251,15 +252,21 @@ TEST(IdentifySynthetic, SpreadMatchesReportedStdAndTheBound) {
     const IdentifiedMode& g = r.modes.front();
     se_f += std::pow(g.frequency_hz - m.frequency_hz, 2);
     se_z += std::pow(g.damping_ratio - m.damping_ratio, 2);
-    sv_f += g.frequency_std_hz * g.frequency_std_hz;
-    sv_z += g.damping_std * g.damping_std;
+    sd_f.push_back(g.frequency_std_hz);
+    sd_z.push_back(g.damping_std);
   }
+  // The median reported spread: the Fisher information's, whatever the rare record whose
+  // parts scatter beyond their 0.01 % point and whose spread includes it (drift_of).
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
   const double rmse_f = std::sqrt(se_f / trials), rmse_z = std::sqrt(se_z / trials);
   // 80 trials estimate an RMSE to ±8 % (1σ); the bounds allow more than 4σ.
   EXPECT_NEAR(rmse_f / bound[0].frequency_std_hz, 1.0, 0.35);
   EXPECT_NEAR(rmse_z / bound[0].damping_std, 1.0, 0.35);
-  EXPECT_NEAR(std::sqrt(sv_f / trials) / bound[0].frequency_std_hz, 1.0, 0.15);
-  EXPECT_NEAR(std::sqrt(sv_z / trials) / bound[0].damping_std, 1.0, 0.15);
+  EXPECT_NEAR(median(sd_f) / bound[0].frequency_std_hz, 1.0, 0.15);
+  EXPECT_NEAR(median(sd_z) / bound[0].damping_std, 1.0, 0.15);
 }
 
 // Consistency between independent paths: the same decay sampled at 26.667 kHz (band-limited
@@ -645,6 +652,266 @@ TEST(IdentifyMeasured, CantileverBeamsAreStableAcrossChannelsAndWindows) {
     for (int ch = 0; ch < 2; ++ch) {  // a shorter window: the same mode, up to the drift
       EXPECT_NEAR(found[ch][1].frequency_hz / found[ch][0].frequency_hz, 1.0, 0.004) << beam.file;
       EXPECT_NEAR(found[ch][1].damping_ratio / found[ch][0].damping_ratio, 1.0, 0.2) << beam.file;
+    }
+  }
+}
+
+namespace {
+
+// A structure of one mode (relative coordinate y, ÿ + 2ζω ẏ + ω² y = −a_b) on a base of
+// acceleration a_b, the accelerometer reading a_b + ÿ; RK4, four steps per sample. Once the
+// base rests, the record is a free decay of exactly that mode.
+std::vector<double> on_moving_base(const std::vector<double>& base, double rate, double f,
+                                   double zeta) {
+  std::vector<double> out(base.size());
+  const double w = 2.0 * kPi * f, h = 1.0 / (4.0 * rate);
+  double y = 0.0, v = 0.0;
+  for (std::size_t i = 0; i < base.size(); ++i) {
+    const double a = base[i];
+    const auto acc = [&](double yy, double vv) { return -a - 2.0 * zeta * w * vv - w * w * yy; };
+    out[i] = a + acc(y, v);
+    for (int s = 0; s < 4; ++s) {
+      const double k1y = v, k1v = acc(y, v);
+      const double k2y = v + 0.5 * h * k1v, k2v = acc(y + 0.5 * h * k1y, v + 0.5 * h * k1v);
+      const double k3y = v + 0.5 * h * k2v, k3v = acc(y + 0.5 * h * k2y, v + 0.5 * h * k2v);
+      const double k4y = v + h * k3v, k4v = acc(y + h * k3y, v + h * k3v);
+      y += h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y);
+      v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+    }
+  }
+  return out;
+}
+
+// A stop: rest, then a deceleration of `peak` whose profile over [t0, t0 + T] is sin² (a ramp
+// into and out of it) or trapezoidal with 25 % jerk phases (an S-curve stop).
+std::vector<double> stop_profile(double rate, double duration, double t0, double ramp_s,
+                                 double peak, bool scurve) {
+  std::vector<double> a(static_cast<std::size_t>(rate * duration), 0.0);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const double s = (static_cast<double>(i) / rate - t0) / ramp_s;
+    if (s < 0.0 || s > 1.0) continue;
+    a[i] = -peak * (scurve ? std::clamp(std::min(s, 1.0 - s) / 0.25, 0.0, 1.0)
+                           : std::pow(std::sin(kPi * s), 2));
+  }
+  return a;
+}
+
+std::vector<double> with_sensor(std::vector<double> x, double noise, double lsb,
+                                std::mt19937_64& rng) {
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  for (double& v : x) {
+    v += 0.98 + noise * gauss(rng);
+    if (lsb > 0.0) v = std::round(v / lsb) * lsb;
+  }
+  return x;
+}
+
+double residual_peak(const std::vector<double>& x, double rate, double from_s, double f) {
+  double a = 0.0;
+  for (auto i = static_cast<std::size_t>(from_s * rate);
+       i < std::min(x.size(), static_cast<std::size_t>((from_s + 1.0 / f) * rate)); ++i)
+    a = std::max(a, std::abs(x[i]));
+  return a;
+}
+
+}  // namespace
+
+// Acceptance: a stop whose deceleration ramps smoothly into the ring-down (47 Hz, ζ 0.03,
+// 26.667 kHz, 20 dB of the residual vibration, a motion 100 times larger), and an S-curve
+// stop of a 12 Hz mode at 3 kHz: every record identified without a start, the window after
+// the motion, damping within 5 % and within 4 reported standard deviations, and over the
+// records the reported spreads cover the errors (mean squared normalised error below 3; it
+// is about 1 when the spreads are right, 15 for the old window inside the ramp).
+TEST(IdentifyStart, RampedAndSCurveStopsFoundWithoutAStart) {
+  std::mt19937_64 rng(test::seed() + 10);
+  std::uniform_real_distribution<double> uf(0.9, 1.1), uz(0.8, 1.2), ur(0.8, 1.25);
+  for (const bool scurve : {false, true}) {
+    const double rate = scurve ? 3000.0 : kPaperRate, f0 = scurve ? 12.0 : 47.0,
+                 z0 = scurve ? 0.015 : 0.03, duration = scurve ? 2.0 : 1.0;
+    double z2 = 0.0;
+    const int records = 12;
+    for (int k = 0; k < records; ++k) {
+      const double f = f0 * uf(rng), zeta = z0 * uz(rng), ramp = 0.15 * ur(rng);
+      const double t0 = 0.2, stop = t0 + ramp;
+      const std::vector<double> clean =
+          on_moving_base(stop_profile(rate, duration, t0, ramp, 0.5, scurve), rate, f, zeta);
+      const double noise = noise_for(residual_peak(clean, rate, stop, f), 20.0);
+      const IdentifyResult r = identify(with_sensor(clean, noise, kLsb, rng), rate);
+      const std::string what = std::string(scurve ? "S-curve" : "sin2") + " record " +
+                               std::to_string(k) + ", stop at " + format_number(stop) +
+                               " s: " + r.segment.to_string() + " " + r.message;
+      ASSERT_TRUE(r.ok()) << what;
+      const IdentifiedMode* m = near(r, f);
+      ASSERT_NE(m, nullptr) << what;
+      EXPECT_GE(r.segment.start_s, stop - 0.5 / f) << what;  // within half a period
+      EXPECT_NEAR(m->frequency_hz, f, 0.002 * f) << what;
+      EXPECT_NEAR(m->damping_ratio, zeta, 0.05 * zeta) << what;
+      EXPECT_LT(std::abs(m->damping_ratio - zeta), 4.0 * m->damping_std) << what;
+      z2 += std::pow((m->damping_ratio - zeta) / m->damping_std, 2) +
+            std::pow((m->frequency_hz - f) / m->frequency_std_hz, 2);
+    }
+    EXPECT_LT(z2 / (2.0 * records), 3.0) << (scurve ? "S-curve" : "sin2");
+  }
+}
+
+// A log with joint commands whose servo lags and settles after the commands stop (the arm is
+// not at rest when they do): the decay is found after the settling, and the mode is right.
+TEST(IdentifyStart, StopsOfALogWithTheServoSettlingAfterTheCommand) {
+  std::mt19937_64 rng(test::seed() + 11);
+  const double rate = 3000.0, f = 12.0, zeta = 0.02;
+  const double t0 = 0.3, ramp = 0.15, stop = t0 + ramp;
+  std::vector<double> base = stop_profile(rate, 2.0, t0, ramp, 0.5, false);
+  for (std::size_t i = 0; i < base.size(); ++i) {
+    const double t = static_cast<double>(i) / rate - stop;
+    if (t >= 0.0) base[i] += 0.05 * std::exp(-t / 0.04);  // the servo settling onto the target
+  }
+  const std::vector<double> clean = on_moving_base(base, rate, f, zeta);
+  const auto acc =
+      with_sensor(clean, noise_for(residual_peak(clean, rate, stop, f), 25.0), 0.0, rng);
+  std::vector<double> t(acc.size()), q(acc.size());
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    t[i] = static_cast<double>(i) / rate;
+    q[i] = std::clamp((t[i] - t0) / ramp, 0.0, 1.0);  // the command: a move ending at the stop
+  }
+  const std::vector<std::vector<double>> joints{q};
+  const auto results = identify_stops(t, acc, joints);
+  ASSERT_EQ(results.size(), 1u);
+  const IdentifyResult& r = results[0];
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_GE(r.segment.start_s, stop);
+  const IdentifiedMode* m = near(r, f);
+  ASSERT_NE(m, nullptr);
+  EXPECT_NEAR(m->frequency_hz, f, 0.002 * f);
+  EXPECT_NEAR(m->damping_ratio, zeta, 0.05 * zeta) << m->to_string();
+  EXPECT_LT(std::abs(m->damping_ratio - zeta), 4.0 * m->damping_std) << m->to_string();
+}
+
+// Acceptance: two modes within a factor 1.5 and 10 dB (the upper weaker, then the lower),
+// and the 8 + 13 Hz pair of equal amplitude: the model-based methods give both within 0.2 %
+// and 10 %; the peak methods give a mode right (within 5 of their standard deviations) or say
+// why they cannot.
+TEST(IdentifySynthetic, CloseAndWeakModesEveryMethodRightOrSaysWhy) {
+  std::mt19937_64 rng(test::seed() + 12);
+  struct Pair {
+    double f1, z1, a1, f2, z2, a2, rate;
+  };
+  for (const Pair& p : {Pair{8.0, 0.02, 0.3, 12.0, 0.01, 0.095, 3000.0},
+                        Pair{8.0, 0.02, 0.095, 12.0, 0.01, 0.3, 3000.0},
+                        Pair{8.0, 0.02, 0.3, 13.0, 0.01, 0.3, kPaperRate}}) {
+    const std::vector<TrueMode> truth{{p.f1, p.z1, p.a1, 0.7}, {p.f2, p.z2, p.a2, -2.0}};
+    const auto x = decay(truth, p.rate, 2.0, 0.98, noise_for(0.3, 30.0), kLsb, rng);
+    for (IdentifyMethod method : kAllIdentifyMethods) {
+      IdentifyOptions o;
+      o.method = method;
+      const IdentifyResult r = identify(x, p.rate, o);
+      const std::string what = std::string(to_string(method)) + " " + format_number(p.f1) + "/" +
+                               format_number(p.f2) + ": " + r.message;
+      const bool model = method == IdentifyMethod::automatic || method == IdentifyMethod::nls ||
+                         method == IdentifyMethod::matrix_pencil;
+      if (model) {
+        ASSERT_TRUE(r.ok()) << what;
+        ASSERT_EQ(r.modes.size(), 2u) << what;
+      }
+      for (const TrueMode& m : truth) {
+        const IdentifiedMode* got = near(r, m.frequency_hz);
+        if (!got) {
+          EXPECT_FALSE(model) << what;
+          EXPECT_TRUE(r.message.find("cannot be read apart") != std::string::npos ||
+                      r.message.find("gives no mode by its peaks") != std::string::npos)
+              << "says why? " << what;
+          continue;
+        }
+        if (model) {
+          EXPECT_NEAR(got->frequency_hz, m.frequency_hz, 0.002 * m.frequency_hz) << what;
+          EXPECT_NEAR(got->damping_ratio, m.damping_ratio, 0.10 * m.damping_ratio) << what;
+        } else {
+          // One pair of peaks reads f to ~0.3 % and ζ to 10–30 % at 30 dB (the Monte Carlo
+          // study, docs/identification.md): right means within what they report.
+          EXPECT_NEAR(got->frequency_hz, m.frequency_hz, 0.02 * m.frequency_hz) << what;
+          EXPECT_LT(std::abs(got->frequency_hz - m.frequency_hz), 5.0 * got->frequency_std_hz)
+              << what;
+          EXPECT_LT(std::abs(got->damping_ratio - m.damping_ratio), 5.0 * got->damping_std) << what;
+        }
+      }
+    }
+  }
+}
+
+// A decay whose frequency rises 1.3 % and whose damping falls threefold as its amplitude falls
+// 80-fold (as the measured beams do): the halves of the record are different modes to a
+// constant-mode fit, and the reported spreads, which include each half's drift, make them
+// agree within 3 combined standard deviations.
+TEST(IdentifyUncertainty, HalvesOfADriftingDecayAgree) {
+  std::mt19937_64 rng(test::seed() + 13);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const double rate = 2048.0;
+  std::vector<double> t, x;
+  double a = 1.0, phase = 0.3;
+  for (int i = 0; i < 20 * 2048; ++i) {
+    const double progress = std::clamp(std::log(a) / std::log(1.0 / 80.0), 0.0, 1.0);
+    const double f = 7.85 * (1.0 + 0.013 * progress), z = 0.009 * (1.0 - 2.0 / 3.0 * progress);
+    t.push_back(i / rate);
+    x.push_back(0.45 + a * std::cos(phase) + 0.01 * gauss(rng));
+    phase += 2.0 * kPi * f / rate;
+    a *= std::exp(-z * 2.0 * kPi * f / rate);
+  }
+  IdentifyOptions first, second;
+  first.end_s = 10.0;
+  second.start_s = 10.0;
+  const IdentifyResult r1 = identify(t, x, first), r2 = identify(t, x, second);
+  ASSERT_TRUE(r1.ok() && r2.ok()) << r1.message << " / " << r2.message;
+  const IdentifiedMode &m1 = *r1.dominant(), &m2 = *r2.dominant();
+  EXPECT_GT(m2.frequency_hz - m1.frequency_hz, 0.03);  // the drift is real
+  EXPECT_LT(std::abs(m1.frequency_hz - m2.frequency_hz),
+            3.0 * std::hypot(m1.frequency_std_hz, m2.frequency_std_hz))
+      << m1.to_string() << " / " << m2.to_string();
+  EXPECT_LT(std::abs(m1.damping_ratio - m2.damping_ratio),
+            3.0 * std::hypot(m1.damping_std, m2.damping_std))
+      << m1.to_string() << " / " << m2.to_string();
+}
+
+// The paper's peak methods on the measured beams without a hand-given band: the first bending
+// mode (the dominant one by displacement; the 50 and 140 Hz modes carry more acceleration),
+// and the halves of each record agreeing within 3 combined standard deviations (`auto`).
+TEST(IdentifyMeasured, PeakMethodsWithoutABandAndHalvesThatAgree) {
+  const std::filesystem::path dir = std::filesystem::path(SETTLE_SHARED_DATA_DIR) / "free-decay";
+  if (!std::filesystem::exists(dir / "cantilever_steel_2048hz.csv"))
+    GTEST_SKIP() << "measured data not present in " << dir;
+  struct Beam {
+    const char* file;
+    double f_lo, f_hi;
+  };
+  for (const Beam& beam : {Beam{"cantilever_steel_2048hz.csv", 7.80, 7.90},
+                           Beam{"cantilever_aluminium_2048hz.csv", 6.80, 6.90}}) {
+    const CsvTable table = read_csv(dir / beam.file);
+    const std::vector<double> time = table.column("time_s");
+    for (const char* ch : {"acc_1", "acc_2"}) {
+      const std::vector<double> x = table.column(ch);
+      for (IdentifyMethod method :
+           {IdentifyMethod::two_peak, IdentifyMethod::log_decrement, IdentifyMethod::automatic}) {
+        IdentifyOptions o;
+        o.method = method;
+        const IdentifyResult r = identify(time, x, o);
+        ASSERT_TRUE(r.ok()) << beam.file << " " << ch << " " << to_string(method) << ": "
+                            << r.message;
+        const IdentifiedMode* d = r.dominant();
+        ASSERT_NE(d, nullptr);
+        EXPECT_GT(d->frequency_hz, beam.f_lo) << beam.file << " " << ch << " " << to_string(method);
+        EXPECT_LT(d->frequency_hz, beam.f_hi) << beam.file << " " << ch << " " << to_string(method);
+        EXPECT_EQ(&r.modes.front(), d) << "the first bending mode is the lowest listed";
+      }
+      IdentifyOptions first, second;
+      first.end_s = 10.0;
+      second.start_s = 10.0;
+      const IdentifyResult r1 = identify(time, x, first), r2 = identify(time, x, second);
+      ASSERT_TRUE(r1.ok() && r2.ok());
+      const IdentifiedMode &m1 = *r1.dominant(), &m2 = *r2.dominant();
+      EXPECT_LT(std::abs(m1.frequency_hz - m2.frequency_hz),
+                3.0 * std::hypot(m1.frequency_std_hz, m2.frequency_std_hz))
+          << beam.file << " " << ch << ": " << m1.to_string() << " / " << m2.to_string();
+      EXPECT_LT(std::abs(m1.damping_ratio - m2.damping_ratio),
+                3.0 * std::hypot(m1.damping_std, m2.damping_std))
+          << beam.file << " " << ch << ": " << m1.to_string() << " / " << m2.to_string();
     }
   }
 }
