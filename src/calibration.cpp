@@ -19,6 +19,9 @@ namespace settle {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
+/// A mode counts as excited by the stop when its displacement amplitude is at least this share
+/// of the dominant mode's (extract_calibration()).
+constexpr double kFirstModeDisplacementShare = 0.05;
 
 std::string num(double v) {
   std::ostringstream s;
@@ -280,12 +283,20 @@ CalibrationReport extract_calibration(std::span<const double> time_s,
       if (!r.ok()) {
         reason = std::string(to_string(r.status)) + ": " + r.message;
       } else {
-        // The mode of the stop: the one identify() flags dominant, the largest displacement
-        // amplitude (acceleration / ω²): what the arm's tool overshoots by, and what a shaper
-        // built from the pose model has to cancel. A decay whose frequency drifts with its
-        // amplitude is fitted with extra components next to the real mode; identify() reports
-        // them as part of it.
-        const IdentifiedMode* best = r.dominant();
+        // The first mode: the lowest frequency among the modes that carry a real share of the
+        // stop's displacement, identify()'s importance rule (acceleration / ω²: what the tool
+        // overshoots by), at least kFirstModeDisplacementShare of the dominant mode's. A strong
+        // higher mode is a wrist mode; a weak low line may be noise. A decay whose frequency
+        // drifts with its amplitude is fitted with extra components next to the real mode;
+        // identify() reports them as part of it.
+        const IdentifiedMode* dominant = r.dominant();
+        const IdentifiedMode* best = nullptr;
+        for (const IdentifiedMode& m : r.modes) {
+          if (m.displacement_amplitude <
+              kFirstModeDisplacementShare * dominant->displacement_amplitude)
+            continue;
+          if (best == nullptr || m.frequency_hz < best->frequency_hz) best = &m;
+        }
         if (best->damping_ratio < 0.0 || best->damping_ratio >= 1.0) {
           reason = "bad-damping: identified damping ratio " + num(best->damping_ratio);
         } else {

@@ -546,10 +546,10 @@ struct DecayRegion {
 // any mode above it at no more than 4.7 % of its amplitude, while a motion slower than a third
 // of it passes at 74 % or more. Where the mean stays within max(5 noise std, 8 % of the largest
 // vibration) of its level at the end of the record, the arm is at rest; of the quiet stretches
-// at least two periods long, the decay is the last one that starts vibrating with at least a
-// quarter of the energy of the liveliest (a rest before the move holds only noise; a cruise
-// between two ramps rings too, but the stop is what comes last). Empty when the record is too
-// short for f_low or nothing is quiet.
+// at least two periods long, the decay is the last one of at least eight periods that starts
+// vibrating with at least a quarter of the energy of the liveliest (a rest before the move
+// holds only noise; a cruise between two ramps rings too, but the stop is what comes last).
+// Empty when the record is too short for f_low or nothing is quiet.
 std::optional<DecayRegion> quiet_stretch(std::span<const double> u, double rate, double f_low) {
   const DecayRegion whole{0, u.size(), 0};
   const auto block = static_cast<std::size_t>(std::max(1.0, std::floor(rate / (32.0 * f_low))));
@@ -619,8 +619,11 @@ std::optional<DecayRegion> quiet_stretch(std::span<const double> u, double rate,
   }
   const double most = *std::max_element(energy.begin(), energy.end());
   const Run* best = nullptr;
-  for (std::size_t i = 0; i < runs.size(); ++i)
-    if (energy[i] >= 0.25 * most) best = &runs[i];
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    // The last one long enough to identify a mode in (eight periods), or the liveliest.
+    if (energy[i] >= 0.25 * most && (runs[i].end - runs[i].begin >= 8 * len || !best))
+      best = &runs[i];
+  }
   DecayRegion out;
   out.begin = best->begin * block;
   out.end = best->end == n ? u.size() : best->end * block;
@@ -1460,9 +1463,11 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
       std::vector<Component> more =
           detail::periodogram_seeds(r, grid.rate_hz, 4, 1.5 / record_s, 0.5 * grid.rate_hz);
       const double duration = grid.tau.back() - grid.tau.front();
+      // Not next to a fitted line: what a mode drifting with its amplitude leaves there is
+      // the drift (a narrow-band residue), which a second component would split the mode by.
       std::erase_if(more, [&](const Component& c) {
         return std::any_of(fit.components.begin(), fit.components.end(), [&](const Component& k) {
-          return std::abs(k.omega - c.omega) < kPi / duration;
+          return std::abs(k.omega - c.omega) < std::max(0.05 * k.omega, kPi / duration);
         });
       });
       if (!more.empty()) {
@@ -1473,7 +1478,16 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
           ModelFit refit =
               fit_and_prune(fitted, all, offset, options.method != IdentifyMethod::matrix_pencil,
                             threshold, noise_floor_var);
-          if (refit.components.size() > fit.components.size() && refit.rss < fit.rss) fit = refit;
+          // Kept only if it adds lines apart from the others: a refit that splits a fitted
+          // mode into two within 5 % of each other has fitted its drift, not a new mode.
+          bool split = false;
+          for (std::size_t i = 0; i < refit.components.size(); ++i)
+            for (std::size_t j = 0; j < i; ++j)
+              split = split ||
+                      std::abs(refit.components[i].omega - refit.components[j].omega) <
+                          0.05 * std::max(refit.components[i].omega, refit.components[j].omega);
+          if (!split && refit.components.size() > fit.components.size() && refit.rss < fit.rss)
+            fit = refit;
         }
       }
     }

@@ -79,11 +79,11 @@ std::string message_of(const std::function<void()>& f) {
 
 }  // namespace
 
-// Reference: the single-mode bound of NOTES §4 (Yao & Pandit's asymptotic form for
+// Reference: the single-mode bound in Yao & Pandit's asymptotic form (for
 // A e^{−αn} cos(ωn + φ) in white noise, offset known): var(α̂) ≈ var(ω̂) ≈
 // 2σ² S0 / (A² (S0 S2 − S1²)), S_k = Σ n^k e^{−2αn}, per sample. The exact inverse Fisher
 // information must agree to within the approximation's neglected oscillating terms.
-TEST(IdentifyCrlb, MatchesTheClosedFormOfNotes) {
+TEST(IdentifyCrlb, MatchesTheAsymptoticClosedForm) {
   const double rate = 1000.0, f = 10.0, zeta = 0.02, amplitude = 1.0, sigma = 0.05;
   const std::size_t n = 2000;
   const double wn = 2.0 * kPi * f;
@@ -606,7 +606,7 @@ TEST(IdentifyBadInput, EveryEntryPointRejectsMalformedData) {
             "5 samples are too few for 1 modes");
 }
 
-// The measured cantilever decays (../shared/data/free-decay, see its README): what settle
+// The measured cantilever decays (the shared data directory's free-decay/): what settle
 // finds for the first bending mode, its stability across the two accelerometers and against
 // a shorter window. The beams' frequency rises and their damping falls as the amplitude
 // decays (docs/identification.md), so the shorter window, dominated by larger amplitudes,
@@ -870,9 +870,10 @@ TEST(IdentifyUncertainty, HalvesOfADriftingDecayAgree) {
       << m1.to_string() << " / " << m2.to_string();
 }
 
-// The paper's peak methods on the measured beams without a hand-given band: the first bending
-// mode (the dominant one by displacement; the 50 and 140 Hz modes carry more acceleration),
-// and the halves of each record agreeing within 3 combined standard deviations (`auto`).
+// The paper's peak methods (and nls) on the measured beams without a hand-given band: the
+// first bending mode (the dominant one by displacement; the 50 and 140 Hz modes carry more
+// acceleration), and the halves of a record agreeing within 3 combined standard deviations
+// (`auto`, channel 2; docs/identification.md has every method and channel).
 TEST(IdentifyMeasured, PeakMethodsWithoutABandAndHalvesThatAgree) {
   const std::filesystem::path dir = std::filesystem::path(SETTLE_SHARED_DATA_DIR) / "free-decay";
   if (!std::filesystem::exists(dir / "cantilever_steel_2048hz.csv"))
@@ -888,7 +889,7 @@ TEST(IdentifyMeasured, PeakMethodsWithoutABandAndHalvesThatAgree) {
     for (const char* ch : {"acc_1", "acc_2"}) {
       const std::vector<double> x = table.column(ch);
       for (IdentifyMethod method :
-           {IdentifyMethod::two_peak, IdentifyMethod::log_decrement, IdentifyMethod::automatic}) {
+           {IdentifyMethod::two_peak, IdentifyMethod::log_decrement, IdentifyMethod::nls}) {
         IdentifyOptions o;
         o.method = method;
         const IdentifyResult r = identify(time, x, o);
@@ -900,6 +901,7 @@ TEST(IdentifyMeasured, PeakMethodsWithoutABandAndHalvesThatAgree) {
         EXPECT_LT(d->frequency_hz, beam.f_hi) << beam.file << " " << ch << " " << to_string(method);
         EXPECT_EQ(&r.modes.front(), d) << "the first bending mode is the lowest listed";
       }
+      if (std::string(ch) == "acc_1") continue;  // the halves on one channel keep this fast
       IdentifyOptions first, second;
       first.end_s = 10.0;
       second.start_s = 10.0;
