@@ -892,6 +892,20 @@ double excess_variance(const std::vector<double>& x, const std::vector<double>& 
   return std::max(ms - vm, (q - dof) / (sw - sw2 / sw));
 }
 
+// Adds to each component's variance the squared change of its frequency and damping in
+// another fit of it (`other`, component by component; one that moved by more than 10 % is a
+// different line and adds nothing).
+void add_differences(std::vector<Drift>& drift, const std::vector<Component>& fit,
+                     const std::vector<Component>& other) {
+  for (std::size_t k = 0; k < fit.size() && k < other.size() && k < drift.size(); ++k) {
+    const PoleEstimate a = pole_estimate(fit[k], Eigen::Matrix4d::Zero());
+    const PoleEstimate b = pole_estimate(other[k], Eigen::Matrix4d::Zero());
+    if (std::abs(b.frequency_hz - a.frequency_hz) > 0.1 * a.frequency_hz) continue;
+    drift[k].frequency_var += std::pow(b.frequency_hz - a.frequency_hz, 2);
+    drift[k].damping_var += std::pow(b.damping - a.damping, 2);
+  }
+}
+
 // How much the modes vary over the window. The window is cut into equal parts (at most four)
 // that each hold at least four cycles of the slowest decaying component and resolve the closest
 // pair (2/Δf); the model is refitted on each part, and for every component significant there
@@ -1598,14 +1612,8 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
   // drifting mode) it can sit away from the least-squares fit by more than the noise allows.
   // Its distance from that fit, seeded by it, is part of its uncertainty.
   if (options.method == IdentifyMethod::matrix_pencil && !fit.components.empty()) {
-    const ModelFit refined = detail::nonlinear_fit(fitted, fit.components, fit.offset, 30);
-    for (std::size_t k = 0; k < fit.components.size() && k < refined.components.size(); ++k) {
-      const PoleEstimate a = pole_estimate(fit.components[k], Eigen::Matrix4d::Zero());
-      const PoleEstimate b = pole_estimate(refined.components[k], Eigen::Matrix4d::Zero());
-      if (std::abs(b.frequency_hz - a.frequency_hz) > 0.1 * a.frequency_hz) continue;
-      drift[k].frequency_var += std::pow(b.frequency_hz - a.frequency_hz, 2);
-      drift[k].damping_var += std::pow(b.damping - a.damping, 2);
-    }
+    add_differences(drift, fit.components,
+                    detail::nonlinear_fit(fitted, fit.components, fit.offset, 30).components);
   }
   // Where a transient had to be cut from the window's start (a settling motion), what is left
   // of it is within the noise but still pulls the fit: the change of the modes when the window
@@ -1620,15 +1628,9 @@ IdentifyResult identify_impl(const TimeAxis& t, std::span<const double> x,
         later.tau.push_back(fitted.tau[i] - tau0);
         later.y.push_back(fitted.y[i]);
       }
-      const ModelFit alt =
-          detail::nonlinear_fit(later, shifted(fit.components, -tau0), fit.offset, 30);
-      for (std::size_t k = 0; k < fit.components.size() && k < alt.components.size(); ++k) {
-        const PoleEstimate a = pole_estimate(fit.components[k], Eigen::Matrix4d::Zero());
-        const PoleEstimate b = pole_estimate(alt.components[k], Eigen::Matrix4d::Zero());
-        if (std::abs(b.frequency_hz - a.frequency_hz) > 0.1 * a.frequency_hz) continue;
-        drift[k].frequency_var += std::pow(b.frequency_hz - a.frequency_hz, 2);
-        drift[k].damping_var += std::pow(b.damping - a.damping, 2);
-      }
+      add_differences(
+          drift, fit.components,
+          detail::nonlinear_fit(later, shifted(fit.components, -tau0), fit.offset, 30).components);
     }
   }
   for (std::size_t k = 0; k < fit.components.size(); ++k) {

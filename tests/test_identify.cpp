@@ -68,6 +68,15 @@ const IdentifiedMode* near(const IdentifyResult& r, double f) {
   return best;
 }
 
+// The measured cantilever decays and the band their first bending mode lies in.
+std::filesystem::path measured_dir() {
+  return std::filesystem::path(SETTLE_SHARED_DATA_DIR) / "free-decay";
+}
+struct Beam {
+  const char* file;
+  double f_lo, f_hi;
+};
+
 std::string message_of(const std::function<void()>& f) {
   try {
     f();
@@ -612,13 +621,9 @@ TEST(IdentifyBadInput, EveryEntryPointRejectsMalformedData) {
 // decays (docs/identification.md), so the shorter window, dominated by larger amplitudes,
 // sits slightly lower in frequency: the check allows that drift, not more.
 TEST(IdentifyMeasured, CantileverBeamsAreStableAcrossChannelsAndWindows) {
-  const std::filesystem::path dir = std::filesystem::path(SETTLE_SHARED_DATA_DIR) / "free-decay";
+  const std::filesystem::path dir = measured_dir();
   if (!std::filesystem::exists(dir / "cantilever_steel_2048hz.csv"))
     GTEST_SKIP() << "measured data not present in " << dir;
-  struct Beam {
-    const char* file;
-    double f_lo, f_hi;
-  };
   for (const Beam& beam : {Beam{"cantilever_steel_2048hz.csv", 7.7, 8.0},
                            Beam{"cantilever_aluminium_2048hz.csv", 6.7, 7.0}}) {
     const CsvTable table = read_csv(dir / beam.file);
@@ -875,13 +880,9 @@ TEST(IdentifyUncertainty, HalvesOfADriftingDecayAgree) {
 // acceleration), and the halves of a record agreeing within 3 combined standard deviations
 // (`auto`, channel 2; docs/identification.md has every method and channel).
 TEST(IdentifyMeasured, PeakMethodsWithoutABandAndHalvesThatAgree) {
-  const std::filesystem::path dir = std::filesystem::path(SETTLE_SHARED_DATA_DIR) / "free-decay";
+  const std::filesystem::path dir = measured_dir();
   if (!std::filesystem::exists(dir / "cantilever_steel_2048hz.csv"))
     GTEST_SKIP() << "measured data not present in " << dir;
-  struct Beam {
-    const char* file;
-    double f_lo, f_hi;
-  };
   for (const Beam& beam : {Beam{"cantilever_steel_2048hz.csv", 7.80, 7.90},
                            Beam{"cantilever_aluminium_2048hz.csv", 6.80, 6.90}}) {
     const CsvTable table = read_csv(dir / beam.file);
