@@ -163,8 +163,11 @@ void register_evaluate(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--model", args->model, "Pose model file (settle fit -o MODEL.json)")->required();
   cmd->add_option("--poses", args->poses, "Number of random moves, in [1, 100000]")
+      ->check(non_negative_count())
       ->capture_default_str();
-  cmd->add_option("--seed", args->seed, "Seed of poses, payloads and noise")->capture_default_str();
+  cmd->add_option("--seed", args->seed, "Seed of poses, payloads and noise")
+      ->check(non_negative_count())
+      ->capture_default_str();
   cmd->add_option("--command-rate-hz", args->command_rate_hz,
                   "Controller setpoint rate [Hz]; the shapers are designed on its grid")
       ->capture_default_str();
@@ -178,9 +181,11 @@ void register_evaluate(CLI::App& app) {
                   "Accelerometer sample rate of the twin [Hz], in [200, 1e6]")
       ->capture_default_str();
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--modes", args->modes,
                   "Modes the shapers cancel, in [1, 4] (a quadratic model predicts one)")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--servo-bandwidth-hz", args->servo_bandwidth_hz,
                   "Model commands: the controller's servo bandwidth to invert [Hz] (0: none; "
