@@ -7,6 +7,7 @@
 #include <map>
 #include <string>
 
+#include "design_checks.hpp"
 #include "settle/error.hpp"
 
 namespace settle {
@@ -18,7 +19,17 @@ double half_period_decay(const Mode& mode) {
   return std::exp(-z * std::numbers::pi / std::sqrt(1.0 - z * z));
 }
 
-void check_rate(double sample_rate_hz, const Mode& mode) {
+}  // namespace
+
+namespace detail {
+
+void check_design_mode(const Mode& mode, double sample_rate_hz) {
+  mode.validate("the mode");
+  if (mode.frequency_hz < kMinDesignFrequencyHz || mode.frequency_hz > kMaxDesignFrequencyHz) {
+    throw InvalidArgument("frequency " + format_number(mode.frequency_hz) +
+                          " Hz of the mode must be in [" + format_number(kMinDesignFrequencyHz) +
+                          ", " + format_number(kMaxDesignFrequencyHz) + "] Hz");
+  }
   if (!std::isfinite(sample_rate_hz) || sample_rate_hz < 0.0) {
     throw InvalidArgument("sample rate " + format_number(sample_rate_hz) +
                           " Hz must be finite and > 0 (or 0 for continuous time)");
@@ -31,6 +42,59 @@ void check_rate(double sample_rate_hz, const Mode& mode) {
                           " Hz command rate: that rate cannot represent it; "
                           "command faster or shape a lower mode");
   }
+}
+
+void check_vtol(double vtol, std::string_view who) {
+  if (!std::isfinite(vtol) || vtol < kMinVtol || vtol >= 1.0) {
+    throw InvalidArgument(std::string(who) + ": vibration tolerance " + format_number(vtol) +
+                          " must be in [" + format_number(kMinVtol) +
+                          ", 1) (below that a design cannot be verified in double precision)");
+  }
+}
+
+}  // namespace detail
+
+namespace {
+
+// Impulses of the single-mode design of each kind (si: unused).
+double impulses_per_mode(ShaperKind kind) {
+  switch (kind) {
+    case ShaperKind::zv:
+      return 2;
+    case ShaperKind::zvd:
+    case ShaperKind::mzv:
+      return 3;
+    case ShaperKind::zvdd:
+    case ShaperKind::ei:
+      return 4;
+    case ShaperKind::zvddd:
+    case ShaperKind::ei2:
+      return 5;
+    case ShaperKind::ei3:
+    case ShaperKind::si:
+      return 6;
+  }
+  return 6;
+}
+
+// An upper bound of each kind's duration in damped periods of its mode.
+double duration_periods(ShaperKind kind) {
+  switch (kind) {
+    case ShaperKind::zv:
+      return 0.5;
+    case ShaperKind::zvd:
+    case ShaperKind::mzv:
+    case ShaperKind::ei:
+      return 1.0;
+    case ShaperKind::zvdd:
+    case ShaperKind::ei2:
+      return 1.5;
+    case ShaperKind::zvddd:
+    case ShaperKind::ei3:
+    case ShaperKind::si:
+      return 2.0;
+  }
+  return 2.0;
 }
 
 Shaper finish(Shaper continuous, const Mode& mode, double sample_rate_hz) {
@@ -74,8 +138,7 @@ ShaperKind parse_shaper_kind(std::string_view name) {
 }
 
 Shaper zv_family(const Mode& mode, int derivative_order, double sample_rate_hz) {
-  mode.validate("design mode");
-  check_rate(sample_rate_hz, mode);
+  detail::check_design_mode(mode, sample_rate_hz);
   if (derivative_order < 0 || derivative_order > 16) {
     throw InvalidArgument("derivative order " + std::to_string(derivative_order) +
                           " of the ZV family must be in [0, 16]");
@@ -107,8 +170,7 @@ Shaper zvd(const Mode& mode, double sample_rate_hz) {
 }
 
 Shaper mzv(const Mode& mode, double sample_rate_hz) {
-  mode.validate("design mode");
-  check_rate(sample_rate_hz, mode);
+  detail::check_design_mode(mode, sample_rate_hz);
   const double z = mode.damping_ratio;
   const double k = std::exp(-0.75 * z * std::numbers::pi / std::sqrt(1.0 - z * z));
   const double td = mode.damped_period_s();
@@ -123,12 +185,21 @@ Shaper mzv(const Mode& mode, double sample_rate_hz) {
 
 Shaper discretize(const Shaper& shaper, const Mode& mode, double sample_rate_hz) {
   shaper.validate();
-  mode.validate("discretisation mode");
   if (!(sample_rate_hz > 0.0)) {
     throw InvalidArgument("sample rate " + format_number(sample_rate_hz) +
                           " Hz for discretisation must be finite and > 0");
   }
-  check_rate(sample_rate_hz, mode);
+  detail::check_design_mode(mode, sample_rate_hz);
+  // Sample indices become integers: a shaper that spans more samples than a command stream
+  // could hold (or than a long long counts) is refused before the cast.
+  const double span = shaper.duration_s() * sample_rate_hz;
+  if (!(span <= kMaxShaperSamples)) {
+    throw InvalidArgument("shaper '" + shaper.name + "' lasts " +
+                          format_number(shaper.duration_s()) + " s, " + format_number(span) +
+                          " samples at " + format_number(sample_rate_hz) +
+                          " Hz; a shaper on a command grid spans at most " +
+                          format_number(kMaxShaperSamples) + " samples");
+  }
   const double h = 1.0 / sample_rate_hz;
   const double sigma = mode.damping_ratio * mode.omega_rad_s();
   const double wd = mode.damped_omega_rad_s();
@@ -162,9 +233,26 @@ Shaper discretize(const Shaper& shaper, const Mode& mode, double sample_rate_hz)
 
 Shaper design(const DesignRequest& request) {
   if (request.modes.empty()) throw InvalidArgument("a design needs at least one mode; none given");
-  for (std::size_t i = 0; i < request.modes.size(); ++i) {
-    request.modes[i].validate("mode " + std::to_string(i));
-    check_rate(request.sample_rate_hz, request.modes[i]);
+  for (const Mode& m : request.modes) detail::check_design_mode(m, request.sample_rate_hz);
+  if (request.kind != ShaperKind::si) {
+    // The convolution of one shaper per mode multiplies their impulse counts (on a grid,
+    // coinciding samples merge): bounded before the work is done.
+    const double per_mode = impulses_per_mode(request.kind);
+    double estimate = std::pow(per_mode, static_cast<double>(request.modes.size()));
+    if (request.sample_rate_hz > 0.0) {
+      double span = 0.0;
+      for (const Mode& m : request.modes) {
+        span += duration_periods(request.kind) * m.damped_period_s() * request.sample_rate_hz + 2.0;
+      }
+      estimate = std::min(estimate, span + 1.0);
+    }
+    if (estimate > static_cast<double>(kMaxDesignImpulses)) {
+      throw InvalidArgument(std::to_string(request.modes.size()) + " modes of " +
+                            std::string(to_string(request.kind)) + " make a shaper of up to " +
+                            format_number(estimate) + " impulses; a design has at most " +
+                            std::to_string(kMaxDesignImpulses) +
+                            ": shape fewer modes, or cover them with si");
+    }
   }
   if (request.kind == ShaperKind::si) {
     SiSpec spec;

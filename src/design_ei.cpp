@@ -15,6 +15,7 @@
 #include <cmath>
 #include <complex>
 
+#include "design_checks.hpp"
 #include "settle/design.hpp"
 #include "settle/error.hpp"
 #include "settle/robustness.hpp"
@@ -278,14 +279,13 @@ bool newton(const Problem& pr, Eigen::VectorXd& x) {
 }  // namespace
 
 Shaper ei_family(const Mode& mode, int humps, double vtol, double sample_rate_hz) {
-  mode.validate("design mode");
+  detail::check_design_mode(mode, sample_rate_hz);
   if (humps < 1 || humps > 3) {
     throw InvalidArgument("hump count " + std::to_string(humps) +
                           " of the EI family must be 1, 2 or 3");
   }
-  if (!std::isfinite(vtol) || vtol <= 0.0 || vtol >= 1.0) {
-    throw InvalidArgument("vibration tolerance " + format_number(vtol) + " must be in (0, 1)");
-  }
+  const char* const names[] = {"ei", "ei2", "ei3"};
+  detail::check_vtol(vtol, names[humps - 1]);
   const double zeta = mode.damping_ratio;
   Eigen::VectorXd x;
   bool ok = false;
@@ -313,11 +313,11 @@ Shaper ei_family(const Mode& mode, int humps, double vtol, double sample_rate_hz
     }
     ok = done >= zeta;
   }
-  const char* const names[] = {"ei", "ei2", "ei3"};
   if (!ok) {
-    throw NoResult(std::string(names[humps - 1]) + " shaper for " + mode.to_string() +
-                   " with vtol " + format_number(vtol) +
-                   " has no solution with positive impulses (the constraints could not be met)");
+    throw NoResult(
+        std::string(names[humps - 1]) + " shaper for the mode " + format_number(mode.frequency_hz) +
+        " Hz, ζ = " + format_number(mode.damping_ratio) + " with vtol " + format_number(vtol) +
+        " has no solution with positive impulses (the constraints could not be met)");
   }
   const int n = humps + 2;
   std::vector<Impulse> impulses;
@@ -364,10 +364,8 @@ Shaper ei3(const Mode& mode, double vtol, double sample_rate_hz) {
 }
 
 Shaper ei_curve_fit(const Mode& mode, double vtol) {
-  mode.validate("design mode");
-  if (!std::isfinite(vtol) || vtol <= 0.0 || vtol >= 1.0) {
-    throw InvalidArgument("vibration tolerance " + format_number(vtol) + " must be in (0, 1)");
-  }
+  detail::check_design_mode(mode, 0.0);
+  detail::check_vtol(vtol, "ei curve fit");
   const Seed s = damped_seed(1, mode.damping_ratio, vtol);
   std::vector<Impulse> impulses;
   for (int i = 0; i < 3; ++i) impulses.push_back({s.times[i] / mode.frequency_hz, s.amplitudes[i]});

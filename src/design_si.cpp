@@ -31,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "design_checks.hpp"
 #include "settle/design.hpp"
 #include "settle/error.hpp"
 
@@ -51,6 +52,28 @@ constexpr int kMaxSamples = 4096;
 // Scan density: frequency points per 1/T, T the shaper's length (V(f) varies on that scale).
 constexpr int kScanDensity = 24;
 constexpr int kMaxCutRounds = 200;
+
+// The work one design may take, in multiply-adds of the LP (pivots and refactorisations);
+// an evaluation of V at one impulse in a scan (a complex exponential) counts as kScanCost of
+// them, about their ratio of run times on x86-64. A design stopped at 1e10 has run 2 to 5 s
+// (docs/shapers.md); a 20 % band takes < 1e7. Counted, not timed, so that a design refused on
+// one machine is refused on every machine.
+constexpr double kMaxWork = 1e10;
+constexpr double kScanCost = 100.0;
+
+struct Budget {
+  double used = 0.0;
+  void charge(double units) {
+    used += units;
+    if (used > kMaxWork) {
+      throw NoResult(
+          "si: this specification needs more work than a design may take (more than " +
+          format_number(kMaxWork) +
+          " operations of the linear program and its residual scans); narrow the bands, raise "
+          "the tolerance or design at a lower sample rate");
+    }
+  }
+};
 
 // One half-plane of the LP: Re(e^{−iθ} P(f, ζ)) ≤ t. Independent of the grid, so the cuts
 // found at one length are reused at the next.
@@ -144,7 +167,7 @@ struct Peak {
 // above `floor` by coordinate-wise Brent searches, and returns the largest V found. Band edges
 // and damping ends are grid points, so maxima on the boundary are found as well.
 double scan(const Train& train, const std::vector<SiBand>& bands, double duration_s, int density,
-            double floor, std::vector<Peak>& peaks) {
+            double floor, std::vector<Peak>& peaks, Budget* budget = nullptr) {
   peaks.clear();
   double worst = 0.0;
   std::vector<double> grid;
@@ -163,6 +186,9 @@ double scan(const Train& train, const std::vector<SiBand>& bands, double duratio
     auto z_at = [&](int j) {
       return nz == 1 ? band.damping_low : band.damping_low + zspan * j / (nz - 1);
     };
+    if (budget) {
+      budget->charge(kScanCost * nf * nz * static_cast<double>(train.lag_s.size()));
+    }
     grid.assign(static_cast<std::size_t>(nf * nz), 0.0);
     for (int j = 0; j < nz; ++j) {
       for (int i = 0; i < nf; ++i) {
@@ -185,16 +211,19 @@ double scan(const Train& train, const std::vector<SiBand>& bands, double duratio
         double f = f_at(i), z = z_at(j), v = g;
         const double f_lo = f_at(std::max(0, i - 1)), f_hi = f_at(std::min(nf - 1, i + 1));
         const double z_lo = z_at(std::max(0, j - 1)), z_hi = z_at(std::min(nz - 1, j + 1));
+        double evaluations = 0.0;
         for (int sweep = 0; sweep < 12; ++sweep) {
           const double before = v;
-          f = brent_max([&](double x) { return std::abs(vibration(train, x, z)); }, f_lo, f_hi, f,
-                        v, v);
+          f = brent_max([&](double x) { return ++evaluations, std::abs(vibration(train, x, z)); },
+                        f_lo, f_hi, f, v, v);
           if (nz > 1) {
-            z = brent_max([&](double x) { return std::abs(vibration(train, f, x)); }, z_lo, z_hi, z,
-                          v, v);
+            z = brent_max([&](double x) { return ++evaluations, std::abs(vibration(train, f, x)); },
+                          z_lo, z_hi, z, v, v);
           }
           if (nz == 1 || v - before <= 1e-15) break;
         }
+        if (budget)
+          budget->charge(kScanCost * evaluations * static_cast<double>(train.lag_s.size()));
         worst = std::max(worst, v);
         if (v >= floor) peaks.push_back({f, z, v, vibration(train, f, z)});
       }
@@ -212,7 +241,7 @@ double scan(const Train& train, const std::vector<SiBand>& bands, double duratio
 // simplex (anti-cycling); bound() subtracts the perturbation so it stays a bound.
 class DenseLp {
  public:
-  DenseLp(double h_s, int n) : h_s_(h_s), n_(n), cols_(n + 2) {
+  DenseLp(double h_s, int n, Budget& budget) : budget_(budget), h_s_(h_s), n_(n), cols_(n + 2) {
     cost_.assign(static_cast<std::size_t>(cols_), 0.0);
     for (int k = 1; k <= n; ++k) {
       const double frac = std::fmod(k * 0.6180339887498949, 1.0);
@@ -238,6 +267,8 @@ class DenseLp {
   bool solve() {
     const int max_iter = 20 * (m_ + cols_) + 1000;
     for (int iter = 0; iter < max_iter; ++iter) {
+      // α over every column, then the pivot's two m × m updates.
+      budget_.charge(static_cast<double>(m_) * (cols_ + 3.0 * m_));
       if (since_refactor_ >= 50 && !refactor()) return false;
       // Leaving row: the most negative basic value.
       int r = -1;
@@ -404,6 +435,7 @@ class DenseLp {
 
   // Rebuilds B^{-1}, x_B, the reduced costs and x from the basis, removing drift.
   bool refactor() {
+    budget_.charge(static_cast<double>(m_) * m_ * m_ + static_cast<double>(m_) * cols_);
     Eigen::MatrixXd b(m_, m_);
     for (int i = 0; i < m_; ++i) {
       column(head_[static_cast<std::size_t>(i)], col_);
@@ -441,6 +473,7 @@ class DenseLp {
     return true;
   }
 
+  Budget& budget_;
   double h_s_;
   int n_, cols_, m_ = 0;
   std::vector<double> cost_, rows_, binv_, xb_, reduced_, slack_reduced_, x_, alpha_, col_, work_;
@@ -501,7 +534,7 @@ class Solver {
         origin.push_back(c);
       }
     }
-    DenseLp lp(h_s, n);
+    DenseLp lp(h_s, n, budget_);
     lp.add(loaded, 0);
     LengthResult out = run(lp, h_s, n, optimise, loaded, origin);
     for (std::size_t r = 0; r < loaded.size(); ++r) {
@@ -535,7 +568,8 @@ class Solver {
       }
       for (double& a : amps) a /= sum;
       const double floor = std::max(out.bound, 1e-3 * spec_.vtol) * (1.0 + 1e-9);
-      const double worst = scan(train_of(amps, h_s), spec_.bands, duration, density, floor, peaks);
+      const double worst =
+          scan(train_of(amps, h_s), spec_.bands, duration, density, floor, peaks, &budget_);
       if (worst < out.worst) {
         out.worst = worst;
         out.amplitudes = amps;
@@ -559,6 +593,7 @@ class Solver {
   }
 
   const SiSpec& spec_;
+  Budget budget_;
   std::vector<Cut> cuts_;         // every cut found so far, seeds first
   std::size_t seeds_ = 0;         // number of seed cuts
   std::vector<int> last_active_;  // per cut: the last probe in which it was binding
@@ -566,10 +601,7 @@ class Solver {
 };
 
 void validate(const SiSpec& spec) {
-  if (!std::isfinite(spec.vtol) || spec.vtol <= 0.0 || spec.vtol >= 1.0) {
-    throw InvalidArgument("si vibration tolerance " + format_number(spec.vtol) +
-                          " must be in (0, 1)");
-  }
+  detail::check_vtol(spec.vtol, "si");
   if (!std::isfinite(spec.sample_rate_hz) || spec.sample_rate_hz < 0.0) {
     throw InvalidArgument("si sample rate " + format_number(spec.sample_rate_hz) +
                           " Hz must be finite and > 0 (or 0 for continuous time)");
@@ -577,17 +609,21 @@ void validate(const SiSpec& spec) {
   if (spec.bands.empty()) {
     throw InvalidArgument("si specification has no frequency band; it needs at least one");
   }
-  for (std::size_t i = 0; i < spec.bands.size(); ++i) {
-    const SiBand& b = spec.bands[i];
-    const std::string what = "si band " + std::to_string(i);
+  double lowest = std::numeric_limits<double>::infinity(), highest = 0.0;
+  for (const SiBand& b : spec.bands) {
+    const std::string what =
+        "si band " + format_number(b.low_hz) + ".." + format_number(b.high_hz) + " Hz";
     if (!std::isfinite(b.low_hz) || !std::isfinite(b.high_hz) || b.low_hz <= 0.0 ||
         b.high_hz <= b.low_hz) {
-      throw InvalidArgument(what + " " + format_number(b.low_hz) + ".." + format_number(b.high_hz) +
-                            " Hz must satisfy 0 < low < high, both finite");
+      throw InvalidArgument(what + " must satisfy 0 < low < high, both finite");
+    }
+    if (b.low_hz < kMinDesignFrequencyHz || b.high_hz > kMaxDesignFrequencyHz) {
+      throw InvalidArgument(what + " must lie within [" + format_number(kMinDesignFrequencyHz) +
+                            ", " + format_number(kMaxDesignFrequencyHz) + "] Hz");
     }
     if (!std::isfinite(b.damping_low) || !std::isfinite(b.damping_high) || b.damping_low < 0.0 ||
         b.damping_high >= 1.0 || b.damping_high < b.damping_low) {
-      throw InvalidArgument(what + " damping range " + format_number(b.damping_low) + ".." +
+      throw InvalidArgument(what + ": damping range " + format_number(b.damping_low) + ".." +
                             format_number(b.damping_high) + " must satisfy 0 ≤ low ≤ high < 1");
     }
     if (spec.sample_rate_hz > 0.0 && b.high_hz >= 0.5 * spec.sample_rate_hz) {
@@ -596,6 +632,15 @@ void validate(const SiSpec& spec) {
                             format_number(0.5 * spec.sample_rate_hz) + " Hz of the " +
                             format_number(spec.sample_rate_hz) + " Hz command rate");
     }
+    lowest = std::min(lowest, b.low_hz);
+    highest = std::max(highest, b.high_hz);
+  }
+  // Bounds the scan grids (points per band ∝ highest/lowest) well inside an int.
+  if (highest > kMaxSiBandRatio * lowest) {
+    throw InvalidArgument("si bands from " + format_number(lowest) + " to " +
+                          format_number(highest) + " Hz span a ratio of " +
+                          format_number(highest / lowest) + "; one design covers at most " +
+                          format_number(kMaxSiBandRatio) + " (design the far modes separately)");
   }
 }
 

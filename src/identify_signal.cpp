@@ -242,7 +242,10 @@ std::vector<SpectralPeak> spectral_peaks(std::span<const double> x, double rate_
                                          double fmax_hz) {
   // A coarse look only (which modes are there, how far up the spectrum reaches): averaging
   // blocks down to ~2 kHz and capping the length keeps it cheap for 26.667 kHz records.
-  const auto block = static_cast<std::size_t>(std::max(1.0, std::floor(rate_hz / 2048.0)));
+  // Bounded by the record's length (a longer block gives no sample at all): the cast stays
+  // defined, and the block never 0, for any rate.
+  const auto block = static_cast<std::size_t>(std::clamp(
+      std::floor(rate_hz / 2048.0), 1.0, static_cast<double>(std::max<std::size_t>(1, x.size()))));
   const double rate0 = rate_hz / static_cast<double>(block);
   std::vector<double> y;
   y.reserve(x.size() / block);

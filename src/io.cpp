@@ -1,9 +1,16 @@
+// Included first: it configures nlohmann::json (see json_input.hpp).
+#include "json_input.hpp"
+
 #include "settle/io.hpp"
 
+#include <sys/stat.h>
 #include <unistd.h>
+
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -18,7 +25,8 @@ std::size_t CsvTable::index_of(std::string_view name) const {
     if (columns[i] == name) return i;
   }
   std::string known;
-  for (const auto& c : columns) known += (known.empty() ? "" : ", ") + c;
+  for (std::size_t i = 0; i < columns.size() && i < 12; ++i) known += (i ? ", " : "") + columns[i];
+  if (columns.size() > 12) known += ", … (" + std::to_string(columns.size()) + " in all)";
   throw InvalidData(source + ": no column '" + std::string(name) + "' (columns: " + known + ")");
 }
 
@@ -40,6 +48,11 @@ std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
     s.remove_suffix(1);
   return s;
+}
+
+// A field as quoted in a message: at most 40 bytes (a megabyte-long field stays readable).
+std::string excerpt(std::string_view field) {
+  return field.size() <= 40 ? std::string(field) : std::string(field.substr(0, 37)) + "...";
 }
 
 std::vector<std::string_view> split_fields(std::string_view line) {
@@ -93,11 +106,11 @@ CsvTable parse_csv(std::string_view text, std::string source) {
       if (!f.empty() && *first == '+') ++first;
       const auto [ptr, ec] = std::from_chars(first, last, value);
       if (f.empty() || ec != std::errc() || ptr != last) {
-        throw InvalidData(where + ", column '" + table.columns[c] + "': '" + std::string(f) +
+        throw InvalidData(where + ", column '" + excerpt(table.columns[c]) + "': '" + excerpt(f) +
                           "' is not a number");
       }
       if (!std::isfinite(value)) {
-        throw InvalidData(where + ", column '" + table.columns[c] + "': '" + std::string(f) +
+        throw InvalidData(where + ", column '" + excerpt(table.columns[c]) + "': '" + excerpt(f) +
                           "' is not a finite number");
       }
       table.data[c].push_back(value);
@@ -137,27 +150,60 @@ std::string format_csv(const std::vector<std::string>& columns,
   return out;
 }
 
+namespace {
+
+// Writes `content` to an already open stream; false on failure.
+bool write_all(std::ofstream& out, std::string_view content) {
+  out.write(content.data(), static_cast<std::streamsize>(content.size()));
+  out.flush();
+  return static_cast<bool>(out);
+}
+
+std::string reason(int error) {
+  return error ? std::string(": ") + std::strerror(error) : std::string();
+}
+
+}  // namespace
+
 void write_file_atomic(const std::filesystem::path& path, std::string_view content) {
+  const std::string shown = path.string();
+  struct stat target {};
+  const bool exists = ::stat(path.c_str(), &target) == 0;
+  if (exists && S_ISDIR(target.st_mode)) throw IoError("cannot write '" + shown + "': a directory");
+  if (exists && !S_ISREG(target.st_mode)) {
+    // A device, a FIFO or a socket (or a symlink to one: /dev/stdout, /dev/null): written in
+    // place. Renaming a temporary file over it would replace the node with a regular file.
+    errno = 0;
+    std::ofstream out(path, std::ios::binary);
+    if (!out || !write_all(out, content))
+      throw IoError("cannot write '" + shown + "'" + reason(errno));
+    return;
+  }
+  // Through symlinks to the file itself, so that the link stays a link.
+  std::error_code ec;
+  const std::filesystem::path real = exists ? std::filesystem::canonical(path, ec) : path;
+  const std::filesystem::path& final_path = ec ? path : real;
   const std::filesystem::path tmp =
-      path.string() + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+      final_path.string() + ".tmp." + std::to_string(static_cast<long>(::getpid()));
   {
+    errno = 0;
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw IoError("cannot open '" + tmp.string() + "' for writing");
-    out.write(content.data(), static_cast<std::streamsize>(content.size()));
-    out.flush();
-    if (!out) {
+    const bool opened = static_cast<bool>(out);
+    if (!opened || !write_all(out, content)) {
+      const int error = errno;
       out.close();
       std::error_code ignored;
       std::filesystem::remove(tmp, ignored);
-      throw IoError("cannot write '" + path.string() + "'");
+      throw IoError("cannot write '" + shown + "'" + reason(error));
     }
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
+  // Keep the permissions of the file it replaces.
+  if (exists) ::chmod(tmp.c_str(), target.st_mode & 07777);
+  std::filesystem::rename(tmp, final_path, ec);
   if (ec) {
     std::error_code ignored;
     std::filesystem::remove(tmp, ignored);
-    throw IoError("cannot move '" + tmp.string() + "' to '" + path.string() + "': " + ec.message());
+    throw IoError("cannot write '" + shown + "': " + ec.message());
   }
 }
 
@@ -179,7 +225,7 @@ std::string shaper_to_json(const Shaper& shaper, int indent) {
 
 Shaper shaper_from_json(std::string_view text, std::string_view source) {
   try {
-    const auto j = nlohmann::json::parse(text);
+    const auto j = detail::parse_json_input(text, std::string(source));
     std::vector<Mode> modes;
     for (const auto& m : j.at("modes")) {
       modes.push_back({m.at("frequency_hz").get<double>(), m.at("damping_ratio").get<double>()});
@@ -193,7 +239,8 @@ Shaper shaper_from_json(std::string_view text, std::string_view source) {
     s.validate();
     return s;
   } catch (const nlohmann::json::exception& e) {
-    throw InvalidData(std::string(source) + ": not a settle shaper document: " + e.what());
+    throw InvalidData(std::string(source) +
+                      ": not a settle shaper document: " + detail::json_error_text(e));
   } catch (const InvalidArgument& e) {
     throw InvalidData(std::string(source) + ": " + e.what());
   }

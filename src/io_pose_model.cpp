@@ -1,6 +1,9 @@
 // Pose-model I/O: the calibration dataset CSV and the model file (JSON). Formats are described
 // in io.hpp and docs/pose_model.md.
 
+// Included first: it configures nlohmann::json (see json_input.hpp).
+#include "json_input.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -196,7 +199,7 @@ std::size_t count_field(const json& j, const char* key) {
   const json& v = j.at(key);
   if (!v.is_number_unsigned()) {
     throw InvalidData(std::string("field '") + key + "' must be a non-negative integer, not " +
-                      v.dump());
+                      detail::json_excerpt(v));
   }
   return v.get<std::size_t>();
 }
@@ -305,7 +308,7 @@ std::unique_ptr<QuadraticPoseModel> quadratic_from(const json& root) {
   }
   const std::size_t rank = m->rank();
   if (count_field(q, "rank") != rank) {
-    throw InvalidData("rank " + q.at("rank").dump() + " does not match the " +
+    throw InvalidData("rank " + detail::json_excerpt(q.at("rank")) + " does not match the " +
                       std::to_string(rank) + " identifiable terms");
   }
   m->rank_tolerance = q.at("rank_tolerance").get<double>();
@@ -552,7 +555,7 @@ std::string pose_model_to_json(const PoseModel& model,
 PoseModelFile pose_model_from_json(std::string_view text, std::string_view source) {
   const std::string src(source);
   try {
-    const json root = json::parse(text);
+    const json root = detail::parse_json_input(text, src);
     if (!root.is_object()) throw InvalidData("not a JSON object");
     const auto kind = root.at("kind").get<std::string>();
     const json& version = root.at("version");
@@ -560,7 +563,7 @@ PoseModelFile pose_model_from_json(std::string_view text, std::string_view sourc
     if (kind == "quadratic") {
       if (!version.is_number_integer() ||
           version.get<long long>() != QuadraticPoseModel::kFormatVersion) {
-        throw InvalidData("quadratic model version " + version.dump() +
+        throw InvalidData("quadratic model version " + detail::json_excerpt(version) +
                           " is not supported (this settle reads version " +
                           std::to_string(QuadraticPoseModel::kFormatVersion) + ")");
       }
@@ -568,7 +571,7 @@ PoseModelFile pose_model_from_json(std::string_view text, std::string_view sourc
     } else if (kind == "physics") {
       if (!version.is_number_integer() ||
           version.get<long long>() != PhysicsPoseModel::kFormatVersion) {
-        throw InvalidData("physics model version " + version.dump() +
+        throw InvalidData("physics model version " + detail::json_excerpt(version) +
                           " is not supported (this settle reads version " +
                           std::to_string(PhysicsPoseModel::kFormatVersion) + ")");
       }
@@ -579,9 +582,12 @@ PoseModelFile pose_model_from_json(std::string_view text, std::string_view sourc
     file.cross_validation = cross_validation_from(root.at("cross_validation"));
     return file;
   } catch (const nlohmann::json::exception& e) {
-    throw InvalidData(src + ": not a settle pose model file: " + e.what());
+    throw InvalidData(src + ": not a settle pose model file: " + detail::json_error_text(e));
   } catch (const InvalidData& e) {
-    throw InvalidData(src + ": " + e.what());
+    // parse_json_input() names the source itself.
+    const std::string what = e.what();
+    if (what.rfind(src + ": ", 0) == 0) throw;
+    throw InvalidData(src + ": " + what);
   } catch (const InvalidArgument& e) {
     throw InvalidData(src + ": " + e.what());
   }

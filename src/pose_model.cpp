@@ -272,13 +272,15 @@ std::string CalibrationSample::to_string() const {
 
 std::optional<std::string> sample_problem(const CalibrationSample& s) {
   for (std::size_t j = 0; j < kPoseJointCount; ++j) {
-    if (!std::isfinite(s.pose_rad[j])) {
+    // 100 rad is 16 turns: beyond any joint's travel, and far enough from overflow that the
+    // fit's standardised features stay finite.
+    if (!std::isfinite(s.pose_rad[j]) || std::abs(s.pose_rad[j]) > 100.0) {
       return "joint " + std::to_string(j + 1) + " angle " + format_number(s.pose_rad[j]) +
-             " rad must be finite";
+             " rad must be finite and within ±100 rad";
     }
   }
-  if (!std::isfinite(s.payload_kg) || s.payload_kg < 0.0) {
-    return "payload " + format_number(s.payload_kg) + " kg must be finite and >= 0";
+  if (!std::isfinite(s.payload_kg) || s.payload_kg < 0.0 || s.payload_kg > 1e4) {
+    return "payload " + format_number(s.payload_kg) + " kg must be in [0, 1e4]";
   }
   const std::array<std::pair<const char*, double>, 5> fields{{{"frequency", s.frequency_hz},
                                                               {"damping ratio", s.damping_ratio},
@@ -290,8 +292,9 @@ std::optional<std::string> sample_problem(const CalibrationSample& s) {
       return std::string(name) + " " + format_number(value) + " must be finite";
   }
   if (s.status == SampleStatus::failed) return std::nullopt;
-  if (s.frequency_hz <= 0.0) {
-    return "frequency " + format_number(s.frequency_hz) + " Hz of an identified sample must be > 0";
+  if (s.frequency_hz <= 0.0 || s.frequency_hz > 1e6) {
+    return "frequency " + format_number(s.frequency_hz) +
+           " Hz of an identified sample must be in (0, 1e6]";
   }
   if (s.damping_ratio < 0.0 || s.damping_ratio >= 1.0) {
     return "damping ratio " + format_number(s.damping_ratio) + " must be in [0, 1)";

@@ -1,3 +1,6 @@
+// Included first: it configures nlohmann::json (see json_input.hpp).
+#include "json_input.hpp"
+
 #include "settle/robot.hpp"
 
 #include <mujoco/mujoco.h>
@@ -112,9 +115,9 @@ void JointStiffness::validate(std::string_view what) const {
   const std::size_t used = law == StiffnessLaw::linear ? 1 : 3;
   for (std::size_t i = 0; i < used; ++i) {
     const double k = stiffness_nm_per_rad[i];
-    if (!std::isfinite(k) || k <= 0) {
+    if (!std::isfinite(k) || k <= 0 || k > 1e12) {
       throw InvalidData(std::string(what) + ": stiffness K" + std::to_string(i + 1) + " = " +
-                        format_number(k) + " Nm/rad must be finite and > 0");
+                        format_number(k) + " Nm/rad must be in (0, 1e12]");
     }
   }
   if (law == StiffnessLaw::piecewise) {
@@ -171,26 +174,43 @@ struct Reader {
   double number(const Json& j, const char* key) const {
     const Json& v = at(j, key);
     if (!v.is_number() || !std::isfinite(v.get<double>())) {
-      throw InvalidData(source + ": '" + key + "' must be a finite number, got " + v.dump());
+      throw InvalidData(source + ": '" + key + "' must be a finite number, got " +
+                        detail::json_excerpt(v));
     }
     return v.get<double>();
   }
   std::string text(const Json& j, const char* key) const {
     const Json& v = at(j, key);
     if (!v.is_string()) {
-      throw InvalidData(source + ": '" + key + "' must be a string, got " + v.dump());
+      throw InvalidData(source + ": '" + key + "' must be a string, got " +
+                        detail::json_excerpt(v));
     }
     return v.get<std::string>();
+  }
+  // An optional string: "" when absent.
+  std::string optional_text(const Json& j, const char* key) const {
+    return j.is_object() && j.contains(key) ? text(j, key) : std::string();
+  }
+  // A finite number in [lo, hi], named with its unit in the message.
+  double number_in(const Json& j, const char* key, double lo, double hi, const char* unit) const {
+    const double v = number(j, key);
+    if (!(v >= lo && v <= hi)) {
+      throw InvalidData(source + ": '" + key + "' " + format_number(v) + unit + " must be in [" +
+                        format_number(lo) + ", " + format_number(hi) + "]" + unit);
+    }
+    return v;
   }
   std::vector<double> numbers(const Json& j, const char* key) const {
     const Json& v = at(j, key);
     if (!v.is_array()) {
-      throw InvalidData(source + ": '" + key + "' must be an array of numbers, got " + v.dump());
+      throw InvalidData(source + ": '" + key + "' must be an array of numbers, got " +
+                        detail::json_excerpt(v));
     }
     std::vector<double> out;
     for (const Json& x : v) {
       if (!x.is_number() || !std::isfinite(x.get<double>())) {
-        throw InvalidData(source + ": '" + key + "' must hold finite numbers, got " + v.dump());
+        throw InvalidData(source + ": '" + key + "' must hold finite numbers, got " +
+                          detail::json_excerpt(v));
       }
       out.push_back(x.get<double>());
     }
@@ -211,37 +231,34 @@ struct Reader {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-RobotDescription parse_description(const std::string& text, const std::filesystem::path& path) {
-  const Reader r{path.string()};
-  Json j;
-  try {
-    j = Json::parse(text);
-  } catch (const Json::exception& e) {
-    throw InvalidData(r.source + ": not valid JSON: " + e.what());
-  }
+// `path` locates the MJCF; `source` names the file in messages as the user gave it.
+RobotDescription parse_description(std::string_view text, const std::filesystem::path& path,
+                                   const std::string& source) {
+  const Reader r{source};
+  const Json j = detail::parse_json_input(text, r.source);
+  if (!j.is_object()) throw InvalidData(r.source + ": a robot description is a JSON object");
   RobotDescription d;
   d.name = r.text(j, "name");
-  d.title = j.value("title", std::string());
+  d.title = r.optional_text(j, "title");
   d.mjcf = path.parent_path() / r.text(j, "mjcf");
   d.tcp_site = r.text(j, "tcp_site");
   d.accelerometer = r.text(j, "accelerometer");
-  d.mass_scale = r.number(j, "mass_scale");
-  if (d.mass_scale <= 0) {
-    throw InvalidData(r.source + ": mass_scale " + format_number(d.mass_scale) + " must be > 0");
-  }
-  d.damping_beta_s = r.number(j, "damping_beta_s");
-  if (d.damping_beta_s < 0) {
-    throw InvalidData(r.source + ": damping_beta_s " + format_number(d.damping_beta_s) +
-                      " s must be >= 0");
-  }
+  // The ranges are generous bounds of what a robot arm can have; beyond them the modal
+  // analysis and the twin's step would work with meaningless (or infinite) numbers.
+  d.mass_scale = r.number_in(j, "mass_scale", 1e-3, 1e3, "");
+  // ζ = β ω / 2: β = 1 s already means critical damping at 0.32 Hz.
+  d.damping_beta_s = r.number_in(j, "damping_beta_s", 0.0, 1.0, " s");
   const Json& p = r.at(j, "payload");
   d.payload.body = r.text(p, "body");
-  d.payload.max_kg = r.number(p, "max_kg");
+  d.payload.max_kg = r.number_in(p, "max_kg", 0.0, 1e4, " kg");
   d.payload.com_m = r.fixed<3>(p, "com_m");
-  d.payload.radius_of_gyration_m = r.number(p, "radius_of_gyration_m");
-  if (d.payload.max_kg < 0 || d.payload.radius_of_gyration_m < 0) {
-    throw InvalidData(r.source + ": payload max_kg and radius_of_gyration_m must be >= 0");
+  for (double x : d.payload.com_m) {
+    if (std::abs(x) > 10.0) {
+      throw InvalidData(r.source + ": payload com_m " + format_number(x) +
+                        " m must be within 10 m of the flange");
+    }
   }
+  d.payload.radius_of_gyration_m = r.number_in(p, "radius_of_gyration_m", 0.0, 10.0, " m");
   for (double deg : r.numbers(j, "home_deg")) d.home_rad.push_back(deg * kDeg);
 
   const Json& motors = r.at(j, "motors");
@@ -249,10 +266,8 @@ RobotDescription parse_description(const std::string& text, const std::filesyste
     throw InvalidData(r.source + ": 'motors' must be a non-empty array");
   }
   for (const Json& m : motors) {
-    MotorSpec spec{r.text(m, "name"), r.text(m, "joint"), r.number(m, "max_speed_deg_s") * kDeg};
-    if (spec.max_speed_rad_s <= 0) {
-      throw InvalidData(r.source + ": motor " + spec.name + ": max_speed_deg_s must be > 0");
-    }
+    MotorSpec spec{r.text(m, "name"), r.text(m, "joint"),
+                   r.number_in(m, "max_speed_deg_s", 1e-3, 1e5, " deg/s") * kDeg};
     d.motors.push_back(std::move(spec));
   }
   if (d.home_rad.size() != d.motors.size()) {
@@ -285,7 +300,7 @@ RobotDescription parse_description(const std::string& text, const std::filesyste
     }
     d.joints.push_back(std::move(spec));
   }
-  d.notes = j.value("notes", std::string());
+  d.notes = r.optional_text(j, "notes");
   return d;
 }
 
@@ -314,7 +329,12 @@ RobotDescription read_robot_description(std::string_view name_or_path) {
   std::ostringstream text;
   text << in.rdbuf();
   if (in.bad()) throw IoError("cannot read robot description '" + path.string() + "'");
-  return parse_description(text.str(), std::filesystem::absolute(path));
+  return parse_description(text.str(), std::filesystem::absolute(path), path.string());
+}
+
+RobotDescription parse_robot_description(std::string_view json_text,
+                                         const std::filesystem::path& path) {
+  return parse_description(json_text, path, path.string());
 }
 
 Payload default_payload(const RobotDescription& d, double mass_kg) {

@@ -14,8 +14,9 @@ std::vector<SensitivityPoint> sensitivity_curve(const Shaper& shaper, double dam
     throw InvalidArgument("frequency range " + format_number(from_hz) + ".." +
                           format_number(to_hz) + " Hz must satisfy 0 < from < to");
   }
-  if (points < 2) {
-    throw InvalidArgument("point count " + std::to_string(points) + " must be ≥ 2");
+  if (points < 2 || points > kMaxSensitivityPoints) {
+    throw InvalidArgument("point count " + std::to_string(points) + " must be in [2, " +
+                          std::to_string(kMaxSensitivityPoints) + "]");
   }
   std::vector<SensitivityPoint> curve;
   curve.reserve(static_cast<std::size_t>(points));

@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <string_view>
 
 #include "settle/error.hpp"
 
@@ -610,8 +611,21 @@ void JointTrajectory::validate() const {
   const std::size_t n = joint_names.size();
   if (n == 0) throw InvalidArgument("a trajectory needs at least one joint; it has none");
   for (std::size_t j = 0; j < n; ++j) {
-    if (joint_names[j].empty())
-      throw InvalidArgument("name of joint " + std::to_string(j) + " is empty");
+    const std::string& name = joint_names[j];
+    if (name.empty()) throw InvalidArgument("name of joint " + std::to_string(j) + " is empty");
+    // A name is a CSV column header: it must survive being written and read back.
+    if (name.find_first_of(",\n\r") != std::string::npos || name.front() == '#' ||
+        name.front() == ' ' || name.back() == ' ' || name.front() == '\t' || name.back() == '\t') {
+      throw InvalidArgument("name of joint " + std::to_string(j) +
+                            " cannot be a CSV column name (no commas, line breaks, leading '#' "
+                            "or surrounding blanks)");
+    }
+  }
+  std::vector<std::string_view> sorted(joint_names.begin(), joint_names.end());
+  std::sort(sorted.begin(), sorted.end());
+  if (const auto twice = std::adjacent_find(sorted.begin(), sorted.end()); twice != sorted.end()) {
+    throw InvalidArgument("two joints are named '" + std::string(*twice) +
+                          "': joint names must be unique");
   }
   if (time_s.empty()) throw InvalidArgument("a trajectory needs at least one sample; it has none");
   check_times(time_s, "trajectory time");

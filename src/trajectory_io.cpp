@@ -41,7 +41,14 @@ struct RosTime {
   long long nanosec = 0;
 };
 
+// builtin_interfaces/Duration holds its seconds in an int32.
+constexpr double kMaxRosSeconds = 2147483647.0;
+
 RosTime ros_time(double seconds) {
+  if (!(seconds >= 0.0 && seconds < kMaxRosSeconds)) {
+    throw InvalidArgument("time from start " + format_number(seconds) +
+                          " s does not fit a ROS Duration (int32 seconds, at most 2147483647 s)");
+  }
   RosTime t;
   t.sec = static_cast<long long>(std::floor(seconds));
   t.nanosec = std::llround((seconds - static_cast<double>(t.sec)) * 1e9);
@@ -59,6 +66,48 @@ std::string yaml_number(double x) {
   const auto e = s.find_first_of("eE");
   if (s.find('.') == std::string::npos) s.insert(e == std::string::npos ? s.size() : e, ".0");
   return s;
+}
+
+// Valid UTF-8 (RFC 3629: no overlong forms, no surrogates, at most U+10FFFF)?
+bool is_utf8(std::string_view s) {
+  std::size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    std::size_t extra = 0;
+    unsigned min = 0;
+    unsigned code = 0;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    } else if ((c & 0xE0) == 0xC0) {
+      extra = 1, min = 0x80, code = c & 0x1Fu;
+    } else if ((c & 0xF0) == 0xE0) {
+      extra = 2, min = 0x800, code = c & 0x0Fu;
+    } else if ((c & 0xF8) == 0xF0) {
+      extra = 3, min = 0x10000, code = c & 0x07u;
+    } else {
+      return false;
+    }
+    if (i + extra >= s.size()) return false;  // cut short
+    for (std::size_t k = 1; k <= extra; ++k) {
+      const auto d = static_cast<unsigned char>(s[i + k]);
+      if ((d & 0xC0) != 0x80) return false;
+      code = (code << 6) | (d & 0x3Fu);
+    }
+    if (code < min || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return false;
+    i += extra + 1;
+  }
+  return true;
+}
+
+// ROS strings are UTF-8: a joint name that is not cannot go into a JointTrajectory message.
+void check_ros_names(const JointTrajectory& trajectory) {
+  for (std::size_t j = 0; j < trajectory.joints(); ++j) {
+    if (!is_utf8(trajectory.joint_names[j])) {
+      throw InvalidArgument("the name of joint " + std::to_string(j + 1) +
+                            " is not valid UTF-8, which a ROS message needs: rename the column");
+    }
+  }
 }
 
 std::string yaml_list(const std::vector<std::vector<double>>& m, std::size_t k) {
@@ -123,6 +172,7 @@ std::string trajectory_to_csv(const JointTrajectory& trajectory) {
 
 std::string trajectory_to_ros_json(const JointTrajectory& trajectory, int indent) {
   trajectory.validate();
+  check_ros_names(trajectory);
   nlohmann::ordered_json head;
   head["header"] = {{"stamp", {{"sec", 0}, {"nanosec", 0}}}, {"frame_id", ""}};
   head["joint_names"] = trajectory.joint_names;
@@ -162,6 +212,7 @@ std::string trajectory_to_ros_json(const JointTrajectory& trajectory, int indent
 
 std::string trajectory_to_ros_yaml(const JointTrajectory& trajectory) {
   trajectory.validate();
+  check_ros_names(trajectory);
   std::string out = "header:\n  stamp:\n    sec: 0\n    nanosec: 0\n  frame_id: ''\njoint_names: [";
   for (std::size_t j = 0; j < trajectory.joints(); ++j)
     out += (j ? ", " : "") + nlohmann::json(trajectory.joint_names[j]).dump();

@@ -46,8 +46,8 @@ double AccelerometerConfig::noise_std_mps2() const {
 }
 
 void AccelerometerConfig::validate() const {
-  require(std::isfinite(sample_rate_hz) && sample_rate_hz > 0 && sample_rate_hz <= 1e6,
-          "accelerometer sample rate " + format_number(sample_rate_hz) + " Hz must be in (0, 1e6]");
+  require(std::isfinite(sample_rate_hz) && sample_rate_hz >= 1 && sample_rate_hz <= 1e6,
+          "accelerometer sample rate " + format_number(sample_rate_hz) + " Hz must be in [1, 1e6]");
   require(std::isfinite(range_mps2) && range_mps2 > 0,
           "accelerometer range " + format_number(range_mps2) + " m/s^2 must be finite and > 0");
   require(finite_in(resolution_mps2, 0, range_mps2), "accelerometer resolution " +
@@ -65,8 +65,8 @@ std::string AccelerometerConfig::to_string() const {
 }
 
 void TwinConfig::validate() const {
-  require(std::isfinite(command_rate_hz) && command_rate_hz > 0 && command_rate_hz <= 10000,
-          "command rate " + format_number(command_rate_hz) + " Hz must be in (0, 10000]");
+  require(std::isfinite(command_rate_hz) && command_rate_hz >= 1 && command_rate_hz <= 10000,
+          "command rate " + format_number(command_rate_hz) + " Hz must be in [1, 10000]");
   require(finite_in(servo_bandwidth_hz, 0, 1e5),
           "servo bandwidth " + format_number(servo_bandwidth_hz) + " Hz must be in [0, 1e5]");
   require(std::isfinite(max_step_s) && max_step_s > 0 && max_step_s <= 5e-4,
@@ -414,6 +414,14 @@ Twin::Twin(const Robot& robot, const TwinConfig& config, std::span<const double>
     if (!(h_target > 0)) {
       throw InvalidArgument("robot '" + robot.description().name +
                             "': no stable RK4 step found for its stiffest mode");
+    }
+    // Bounded before the cast: a mode stiffer than any arm's (a tiny inertia on a stiff
+    // spring) would need more steps than a simulation can take.
+    if (!(s.period / h_target <= 1e6)) {
+      throw InvalidArgument("robot '" + robot.description().name + "': its stiffest mode needs " +
+                            format_number(s.period / h_target) +
+                            " RK4 steps per command period; at most 1e6 (check the stiffnesses "
+                            "and inertias)");
     }
     s.substeps = static_cast<int>(std::ceil(s.period / h_target - 1e-9));
     s.h = s.period / s.substeps;

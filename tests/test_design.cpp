@@ -440,15 +440,34 @@ TEST(DesignSi, RejectsBadSpecs) {
   expect_message(SiSpec{{{8.0, 12.0, 0.0, 1.0}}, 0.05, 0.0}, "0 ≤ low ≤ high < 1");
   expect_message(SiSpec{{{8.0, 12.0, 0.05, 0.01}}, 0.05, 0.0}, "0 ≤ low ≤ high < 1");
   expect_message(SiSpec{{{8.0, 12.0, 0.0, NAN}}, 0.05, 0.0}, "damping range");
-  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 0.0, 0.0}, "tolerance 0 must be in (0, 1)");
-  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 1.0, 0.0}, "must be in (0, 1)");
-  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, NAN, 0.0}, "must be in (0, 1)");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 0.0, 0.0}, "tolerance 0 must be in [1e-05, 1)");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 1.0, 0.0}, "must be in [1e-05, 1)");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, NAN, 0.0}, "must be in [1e-05, 1)");
+  expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 1e-322, 0.0}, "tolerance 1e-322");
+  expect_message(SiSpec{{{1e-4, 12.0, 0.0, 0.0}}, 0.05, 0.0}, "must lie within [0.001, 1e+06] Hz");
+  expect_message(SiSpec{{{8.0, 2e6, 0.0, 0.0}}, 0.05, 0.0}, "must lie within");
+  expect_message(SiSpec{{{0.01, 0.02, 0.0, 0.0}, {20.0, 30.0, 0.0, 0.0}}, 0.05, 0.0},
+                 "span a ratio of 3000");
   expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 0.05, -5.0}, "sample rate -5 Hz");
   expect_message(SiSpec{{{8.0, 12.0, 0.0, 0.0}}, 0.05, 20.0}, "Nyquist frequency 10 Hz");
-  expect_message(SiSpec{{{1.0, 2.0, 0.0, 0.0}, {8.0, 17.0, 0.0, 0.0}}, 0.05, 33.0}, "si band 1");
+  expect_message(SiSpec{{{1.0, 2.0, 0.0, 0.0}, {8.0, 17.0, 0.0, 0.0}}, 0.05, 33.0},
+                 "si band 8..17 Hz");
   // Valid but beyond the search: 20 periods of the lowest frequency cannot hold V ≤ 0.1 %
   // from 0.5 to 200 Hz.
   EXPECT_THROW(si(SiSpec{{{0.5, 200.0, 0.0, 0.0}}, 0.001, 0.0}), NoResult);
+}
+
+// A wide band on a fine grid needs a long shaper and many cuts: the design stops at its work
+// bound (counted operations, the same on every machine) with NoResult instead of running for
+// tens of seconds (1 to 20 Hz at 1 kHz took 20 s before the bound).
+TEST(DesignSi, StopsAtItsWorkBound) {
+  try {
+    si(SiSpec{{{1.0, 20.0, 0.0, 0.0}}, 0.05, 1000.0});
+    ADD_FAILURE() << "the design finished within the bound";
+  } catch (const NoResult& e) {
+    EXPECT_NE(std::string(e.what()).find("more work than a design may take"), std::string::npos)
+        << e.what();
+  }
 }
 
 // On a coarse grid the EI family falls back to SI over the continuous band (design.hpp): the
@@ -474,4 +493,45 @@ TEST(DesignSi, CoarseGridEiFamilyKeepsItsBand) {
   }
   const Mode m{7.0, 0.01};
   EXPECT_EQ(ei(m, 0.05, 1000.0), discretize(ei(m, 0.05), m, 1000.0));
+}
+
+// Every parameter that becomes an integer or an iteration count is range-checked: mode
+// frequencies, the samples a grid shaper spans, the impulses of a multi-mode product, the
+// tolerance, the points of a sensitivity curve.
+TEST(Design, RangeChecksBeforeCastsAndLoops) {
+  EXPECT_THROW(zv(Mode{1e308, 0.0}), InvalidArgument);
+  EXPECT_THROW(zv(Mode{1e-300, 0.0}), InvalidArgument);
+  EXPECT_THROW(ei(Mode{2e6, 0.0}), InvalidArgument);
+  EXPECT_NO_THROW(zv(Mode{kMinDesignFrequencyHz, 0.0}));
+  EXPECT_NO_THROW(zv(Mode{kMaxDesignFrequencyHz, 0.0}));
+  // 500 s at 1e300 Hz: the sample index would overflow a long long.
+  EXPECT_THROW(zv(Mode{1e-3, 0.0}, 1e300), InvalidArgument);
+  EXPECT_THROW(discretize(zv(Mode{1e-3, 0.0}), Mode{1e-3, 0.0}, 1e300), InvalidArgument);
+  EXPECT_NO_THROW(zv(Mode{1.0, 0.0}, 1e7));  // 5e6 samples
+  EXPECT_THROW(ei(Mode{5.0, 0.0}, 1e-322), InvalidArgument);
+  EXPECT_THROW(ei3(Mode{5.0, 0.0}, 9e-6), InvalidArgument);
+  EXPECT_NO_THROW(ei(Mode{5.0, 0.0}, kMinVtol));
+
+  DesignRequest r;
+  r.kind = ShaperKind::zvd;
+  for (int i = 0; i < 7; ++i) r.modes.push_back({2.0 + 1.37171 * i, 0.02});
+  try {
+    design(r);
+    ADD_FAILURE() << "7 modes of zvd accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("7 modes of zvd make a shaper of up to 2187 impulses"),
+              std::string::npos)
+        << e.what();
+  }
+  r.modes.pop_back();
+  EXPECT_EQ(design(r).impulses.size(), 729u);  // 6 modes: 3^6, none coincide
+  // On a grid the product merges onto samples: bounded by the samples it spans instead.
+  r.modes.assign(12, Mode{20.0, 0.0});
+  r.kind = ShaperKind::zv;
+  r.sample_rate_hz = 200.0;
+  EXPECT_NO_THROW(design(r));
+
+  const Shaper s = zv(Mode{5.0, 0.0});
+  EXPECT_THROW(sensitivity_curve(s, 0.0, 1.0, 9.0, 2000000000), InvalidArgument);
+  EXPECT_EQ(sensitivity_curve(s, 0.0, 1.0, 9.0, 2).size(), 2u);
 }

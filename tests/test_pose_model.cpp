@@ -530,7 +530,13 @@ TEST(PoseModelBadInput, FitAndPredictRejectBadValues) {
   CalibrationDataset bad = data;
   bad.samples[5].pose_rad[2] = std::nan("");
   EXPECT_EQ(message_of([&] { fit_quadratic(bad); }),
-            "sample 5: joint 3 angle nan rad must be finite");
+            "sample 5: joint 3 angle nan rad must be finite and within ±100 rad");
+  bad.samples[5].pose_rad[2] = 1e308;  // finite, but the standardised features overflow
+  EXPECT_EQ(message_of([&] { fit_quadratic(bad); }),
+            "sample 5: joint 3 angle 1e+308 rad must be finite and within ±100 rad");
+  bad = data;
+  bad.samples[3].frequency_hz = 1e300;
+  EXPECT_THROW(fit_quadratic(bad), InvalidArgument);
   bad = data;
   bad.samples[7].damping_ratio = 1.2;
   EXPECT_EQ(message_of([&] { fit_quadratic(bad); }),

@@ -14,6 +14,7 @@
 #include <random>
 
 #include "settle/error.hpp"
+#include "settle/io.hpp"
 #include "settle/robot.hpp"
 #include "test_support.hpp"
 
@@ -259,6 +260,59 @@ TEST(RobotDescription, BadInputIsRejectedWithClearMessages) {
   EXPECT_THROW((void)r.modes(deg({0, 0, 0, 0, 0, 400})), InvalidArgument);
   EXPECT_THROW((void)r.flange_pose(deg({0, 0, NAN, 0, 0, 0})), InvalidArgument);
   EXPECT_THROW((void)r.mass_matrix(std::vector<double>(5, 0.0)), InvalidArgument);
+}
+
+// A description with a mistyped optional key, a deep nesting or an absurd value is bad input
+// data with a message naming the file and the key, never an abort or a stack overflow.
+TEST(RobotDescription, MistypedDeepAndAbsurdDescriptionsAreInvalidData) {
+  const std::string good = read_text_file(data_dir() / "robots" / "rig.json");
+  const std::filesystem::path where = data_dir() / "robots" / "rig.json";
+  auto message = [&](const std::string& text) {
+    try {
+      (void)parse_robot_description(text, where);
+    } catch (const InvalidData& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  auto replaced = [&](const std::string& from, const std::string& to) {
+    std::string t = good;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return at == std::string::npos ? t : t.replace(at, from.size(), to);
+  };
+  EXPECT_EQ(parse_robot_description(good, where).name, "rig");
+  const std::string title = good.substr(0, good.find("\"title\"")) + "\"title\": 5, " +
+                            good.substr(good.find("\"mjcf\""));
+  EXPECT_NE(message(title).find("'title' must be a string, got 5"), std::string::npos);
+  const std::string notes = good.substr(0, good.find("\"notes\"")) + "\"notes\": [1]}";
+  EXPECT_NE(message(notes).find("'notes' must be a string, got [1]"), std::string::npos);
+  EXPECT_NE(message(std::string(200000, '[') + std::string(200000, ']')).find("nested deeper"),
+            std::string::npos);
+  EXPECT_NE(message("{\"name\": " + std::string(200000, '[')).find("nested deeper"),
+            std::string::npos);
+  EXPECT_NE(message("[1, 2]").find("a robot description is a JSON object"), std::string::npos);
+  EXPECT_NE(message(good.substr(0, good.size() / 2)).find("not valid JSON: line "),
+            std::string::npos);
+  const std::string beta = "\"damping_beta_s\": 0.0009959713518352745";
+  EXPECT_NE(message(replaced(beta, "\"damping_beta_s\": 1e308"))
+                .find("'damping_beta_s' 1e+308 s must be in [0, 1] s"),
+            std::string::npos);
+  EXPECT_NE(message(replaced("\"mass_scale\": 1.0", "\"mass_scale\": 1e-9")).find("mass_scale"),
+            std::string::npos);
+  EXPECT_NE(message(replaced("\"max_kg\": 0.2", "\"max_kg\": 1e9")).find("max_kg"),
+            std::string::npos);
+  EXPECT_NE(message(replaced("\"max_speed_deg_s\": 360", "\"max_speed_deg_s\": 1e300"))
+                .find("max_speed_deg_s"),
+            std::string::npos);
+  EXPECT_NE(message(replaced("\"stiffness_nm_per_rad\": 7.03811690541856",
+                             "\"stiffness_nm_per_rad\": 1e300"))
+                .find("must be in (0, 1e12]"),
+            std::string::npos);
+  // A long value in a message is cut short, and invalid UTF-8 in it replaced.
+  const std::string long_name =
+      replaced("\"name\": \"rig\"", "\"name\": [" + std::string(5000, '7') + "]");
+  EXPECT_LT(message(long_name).size(), where.string().size() + 260);
 }
 
 TEST(RobotDescription, InconsistentDescriptionsAreInvalidData) {

@@ -106,6 +106,42 @@ TEST(TrajectoryWriters, RejectInvalidTrajectories) {
   EXPECT_THROW(trajectory_to_servoj(bad), InvalidArgument);
 }
 
+// ROS messages carry UTF-8 names and int32 seconds: a joint name that is not UTF-8 and a time
+// beyond 2^31 s are refused with a message (they aborted and overflowed before).
+TEST(TrajectoryRos, RefusesNamesAndTimesTheMessageCannotHold) {
+  const JointTrajectory ok = parse_trajectory_csv(
+      "time_s,J\xc3\xa9"
+      "1\n0,0\n1,1\n",
+      "u.csv");
+  EXPECT_NE(trajectory_to_ros_json(ok).find("J\xc3\xa9"
+                                            "1"),
+            std::string::npos);
+  for (const char* name : {"J\xff", "J\xc3", "J\xc0\xaf", "J\xed\xa0\x80", "J\xf4\x90\x80\x80"}) {
+    const JointTrajectory t =
+        parse_trajectory_csv("time_s," + std::string(name) + "\n0,0\n1,1\n", "b.csv");
+    EXPECT_THROW(trajectory_to_ros_json(t), InvalidArgument) << name;
+    EXPECT_THROW(trajectory_to_ros_yaml(t), InvalidArgument) << name;
+    EXPECT_NO_THROW(trajectory_to_csv(t));  // CSV takes any bytes
+  }
+  const JointTrajectory long_one = parse_trajectory_csv("time_s,J\n0,0\n1.1e89,1\n", "l.csv");
+  EXPECT_THROW(trajectory_to_ros_json(long_one), InvalidArgument);
+  EXPECT_THROW(trajectory_to_ros_yaml(long_one), InvalidArgument);
+  const JointTrajectory edge = parse_trajectory_csv("time_s,J\n0,0\n2147483646.5,1\n", "e.csv");
+  EXPECT_NE(trajectory_to_ros_yaml(edge).find("sec: 2147483646\n      nanosec: 500000000"),
+            std::string::npos);
+}
+
+// Joint names are CSV column names: unique, no commas or line breaks (the CSV reader already
+// refuses a repeated column; the planner's --joint-names did not).
+TEST(TrajectoryWriters, RefuseNamesACsvCannotHold) {
+  EXPECT_THROW(make_trajectory({"J1", "J1"}, {0.0, 1.0}, {{0.0, 1.0}, {0.0, 1.0}}),
+               InvalidArgument);
+  for (const char* name : {"a,b", "a\nb", "#a", " a", "a\t"}) {
+    EXPECT_THROW(make_trajectory({name}, {0.0, 1.0}, {{0.0, 1.0}}), InvalidArgument) << name;
+  }
+  EXPECT_NO_THROW(make_trajectory({"a b", "J2"}, {0.0, 1.0}, {{0.0, 1.0}, {0.0, 1.0}}));
+}
+
 TEST(TrajectoryServoJ, CommandsInDegreesAtTheCommandRate) {
   const JointTrajectory t = six_joint_move(25.0);
   const std::string s = trajectory_to_servoj(t);

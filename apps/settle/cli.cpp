@@ -1,6 +1,10 @@
 #include "cli.hpp"
 
+#include <cerrno>
 #include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <iostream>
 
 #include "settle/error.hpp"
@@ -29,10 +33,9 @@ void add_shaper_options(CLI::App& command, ShaperOptions& o, bool required_shape
   command.add_option("--mode", o.modes,
                      "A mode F:Z (frequency [Hz]:damping ratio), repeated for several modes, "
                      "instead of --frequency-hz/--damping");
-  command
-      .add_option("--vtol", o.vtol,
-                  "Tolerated residual vibration of ei, ei2, ei3 and si, in (0, 1)")
-      ->capture_default_str();
+  command.add_option("--vtol", o.vtol,
+                     "Tolerated residual vibration of ei, ei2, ei3 and si, in [1e-5, 1) "
+                     "(default 0.05)");
   command.add_option("--band-hz", o.band_hz,
                      "si: frequency band LO:HI [Hz] the shaper must cover (default f ± 20 %)");
   command
@@ -48,6 +51,9 @@ double parse_number(std::string_view text, const std::string& what) {
   const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
   if (text.empty() || ec != std::errc() || ptr != text.data() + text.size()) {
     throw InvalidArgument(what + ": '" + std::string(text) + "' is not a number");
+  }
+  if (!std::isfinite(value)) {
+    throw InvalidArgument(what + ": '" + std::string(text) + "' is not a finite number");
   }
   return value;
 }
@@ -65,24 +71,48 @@ std::pair<double, double> parse_pair(const std::string& text, const std::string&
           parse_number(std::string_view(text).substr(colon + 1), what)};
 }
 
+// The mode as the user gave it, checked against what a design accepts, in the options' words.
+void check_option_mode(const Mode& mode, const std::string& option) {
+  mode.validate(option);
+  if (mode.frequency_hz < kMinDesignFrequencyHz || mode.frequency_hz > kMaxDesignFrequencyHz) {
+    throw InvalidArgument("frequency " + format_number(mode.frequency_hz) + " Hz of " + option +
+                          " must be in [" + format_number(kMinDesignFrequencyHz) + ", " +
+                          format_number(kMaxDesignFrequencyHz) + "] Hz");
+  }
+}
+
 }  // namespace
 
 DesignRequest to_design_request(const ShaperOptions& o) {
   DesignRequest request;
   request.kind = parse_shaper_kind(o.shaper);
-  request.vtol = o.vtol;
+  if (o.vtol) {
+    if (request.kind != ShaperKind::ei && request.kind != ShaperKind::ei2 &&
+        request.kind != ShaperKind::ei3 && request.kind != ShaperKind::si) {
+      throw InvalidArgument("--vtol applies to ei, ei2, ei3 and si; " + o.shaper +
+                            " has no tolerance to set");
+    }
+    request.vtol = *o.vtol;
+  }
   request.sample_rate_hz = o.sample_rate_hz;
   const bool is_si = request.kind == ShaperKind::si;
   const auto [zeta_lo, zeta_hi] = parse_pair(o.damping, "--damping", true);
   if (zeta_lo != zeta_hi) {
     if (!is_si)
       throw InvalidArgument("--damping " + o.damping +
-                            ": a damping range is only meaningful for si");
+                            ": a range of damping ratios applies to si "
+                            "only; " +
+                            o.shaper + " takes one value");
     request.damping_range = Range{zeta_lo, zeta_hi};
   }
   if (!o.band_hz.empty()) {
     if (!is_si) throw InvalidArgument("--band-hz is only meaningful for si");
     const auto [lo, hi] = parse_pair(o.band_hz, "--band-hz", false);
+    if (!(lo >= kMinDesignFrequencyHz && hi <= kMaxDesignFrequencyHz)) {
+      throw InvalidArgument("--band-hz " + o.band_hz + ": the band must lie within [" +
+                            format_number(kMinDesignFrequencyHz) + ", " +
+                            format_number(kMaxDesignFrequencyHz) + "] Hz");
+    }
     request.band_hz = Range{lo, hi};
   }
   if (!o.modes.empty()) {
@@ -90,9 +120,12 @@ DesignRequest to_design_request(const ShaperOptions& o) {
     for (const auto& m : o.modes) {
       const auto [f, z] = parse_pair(m, "--mode", false);
       request.modes.push_back({f, z});
+      check_option_mode(request.modes.back(), "--mode " + m);
     }
   } else if (o.frequency_hz) {
     request.modes.push_back({*o.frequency_hz, 0.5 * (zeta_lo + zeta_hi)});
+    check_option_mode(request.modes.back(), "--frequency-hz " + format_number(*o.frequency_hz) +
+                                                " --damping " + o.damping);
   } else if (request.band_hz) {
     // si over a band alone: the band defines the frequencies; the mode is its centre.
     request.modes.push_back(
@@ -109,10 +142,20 @@ Range parse_band(const std::string& text, const std::string& what) {
   return {lo, hi};
 }
 
+void flush_stdout() {
+  std::cout.flush();
+  if (!std::cout || std::fflush(stdout) != 0) {
+    const int error = errno;
+    throw IoError(std::string("cannot write to standard output") +
+                  (error ? std::string(": ") + std::strerror(error) : std::string()));
+  }
+}
+
 void write_output(const std::string& path, const std::string& content) {
   if (path.empty() || path == "-") {
+    errno = 0;
     std::cout << content;
-    std::cout.flush();
+    flush_stdout();
   } else {
     write_file_atomic(path, content);
   }

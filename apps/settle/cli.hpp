@@ -13,8 +13,9 @@
 
 namespace settle::cli {
 
-/// Exit codes of DESIGN.md's contract.
-enum ExitCode : int { kOk = 0, kBadUsage = 2, kBadInput = 3, kNoResult = 4 };
+/// Exit codes of the command-line contract (README.md): 1 is an internal failure (a bug, or
+/// out of memory), never a crash.
+enum ExitCode : int { kOk = 0, kFailure = 1, kBadUsage = 2, kBadInput = 3, kNoResult = 4 };
 
 /// Output format of a command that prints a result.
 enum class Format { text, json };
@@ -28,8 +29,8 @@ struct ShaperOptions {
   std::optional<double> frequency_hz;
   std::string damping = "0";       // "Z" or, for si, "ZLO:ZHI"
   std::vector<std::string> modes;  // "F:Z" repeated
-  double vtol = 0.05;
-  std::string band_hz;  // "LO:HI"
+  std::optional<double> vtol;      // ei, ei2, ei3, si only (default 0.05)
+  std::string band_hz;             // "LO:HI"
   double sample_rate_hz = 0.0;
 };
 
@@ -59,7 +60,11 @@ void register_identify(CLI::App& app);
 /// Parses a band "LO:HI" [Hz] given to option `what`; throws InvalidArgument if malformed.
 Range parse_band(const std::string& text, const std::string& what);
 
-/// Writes text to a file atomically or, for "-" or empty, to stdout.
+/// Flushes stdout; throws IoError with the reason when what was written did not get through
+/// (a full disk, a closed descriptor), so that a lost result is never exit 0.
+void flush_stdout();
+
+/// Writes text to a file atomically or, for "-" or empty, to stdout (see flush_stdout()).
 void write_output(const std::string& path, const std::string& content);
 
 }  // namespace settle::cli

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <initializer_list>
 #include <iostream>
 #include <memory>
 #include <numbers>
@@ -78,8 +79,12 @@ void register_calibrate(CLI::App& app) {
       ->required();
   cmd->add_option("--grid", a->grid, "Pose grid: paper (~2500 poses) or coarse (~160)")
       ->capture_default_str();
-  cmd->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Seed of the accelerometer noise")->capture_default_str();
+  cmd->add_option("--threads", a->threads, "Worker threads (0: all cores)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seed", a->seed, "Seed of the accelerometer noise")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--command-rate-hz", a->command_rate_hz, "Controller setpoint rate [Hz]")
       ->capture_default_str();
   cmd->add_option("--accel-rate-hz", a->accel_rate_hz, "Accelerometer sample rate [Hz]")
@@ -96,8 +101,22 @@ void register_calibrate(CLI::App& app) {
                   "Run these poses (CSV q1_deg..q6_deg, as --list-poses writes) instead of the "
                   "grid");
   cmd->add_option("-o,--output", a->output, "Dataset CSV (default: stdout)");
-  cmd->callback([a] {
+  cmd->callback([a, cmd] {
     const auto t0 = std::chrono::steady_clock::now();
+    // Options of the twin run have no effect on a recorded log, nor the run's on a listing.
+    auto refuse = [&](std::initializer_list<const char*> options, const std::string& why) {
+      for (const char* o : options) {
+        if (cmd->count(o) > 0) throw InvalidArgument(std::string(o) + " " + why);
+      }
+    };
+    if (!a->log.empty()) {
+      refuse({"--robot", "--grid", "--threads", "--seed", "--command-rate-hz", "--accel-rate-hz",
+              "--settle-s", "--excitation-deg", "--list-poses", "--poses"},
+             "applies to a run on the twin, not to a recorded --log");
+    } else if (a->list_poses) {
+      refuse({"--threads", "--seed", "--command-rate-hz", "--accel-rate-hz", "--settle-s"},
+             "applies to a run on the twin; --list-poses only lists the poses");
+    }
     CalibrationReport report;
     if (!a->log.empty()) {
       if (a->payloads_kg.size() != 1) {

@@ -653,7 +653,8 @@ void register_demo(CLI::App& app) {
   cmd->add_option("--out", args->out, "Output folder")->capture_default_str();
   cmd->add_flag("--quick", args->quick, "Smaller grid, fewer and shorter runs (~30 s)");
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([args] { run_demo(*args); });
 }
 

@@ -100,7 +100,7 @@ void register_sensitivity(CLI::App& app) {
   add_shaper_options(*cmd, args->shaper);
   cmd->add_option("--from-hz", args->from_hz, "Lowest evaluated frequency [Hz]")->required();
   cmd->add_option("--to-hz", args->to_hz, "Highest evaluated frequency [Hz]")->required();
-  cmd->add_option("--points", args->points, "Number of evaluated frequencies, >= 2")
+  cmd->add_option("--points", args->points, "Number of evaluated frequencies, 2 to 1000000")
       ->capture_default_str();
   cmd->add_option("-o,--output", args->output, "Output CSV file (default: stdout)");
   cmd->callback([args] {

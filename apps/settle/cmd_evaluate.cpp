@@ -141,8 +141,11 @@ void register_evaluate(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--model", args->model, "Pose model file (settle fit -o MODEL.json)")->required();
   cmd->add_option("--poses", args->poses, "Number of random moves, in [1, 100000]")
-      ->capture_default_str();
-  cmd->add_option("--seed", args->seed, "Seed of poses, payloads and noise")->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seed", args->seed, "Seed of poses, payloads and noise")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--command-rate-hz", args->command_rate_hz,
                   "Controller setpoint rate [Hz]; the shapers are designed on its grid")
       ->capture_default_str();
@@ -150,10 +153,12 @@ void register_evaluate(CLI::App& app) {
                   "Seconds recorded after the unshaped command ends, in (0, 60]")
       ->capture_default_str();
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--modes", args->modes,
                   "Modes the shapers cancel, in [1, 4] (a quadratic model predicts one)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   add_format_option(*cmd, args->format);
   cmd->callback([args] {
     const PoseModelFile file = read_pose_model(args->model);

@@ -161,12 +161,15 @@ void register_fit(CLI::App& app) {
                   "$SETTLE_DATA_DIR/robots (cr16) or a path to its JSON file");
   cmd->add_option("--threads", args->threads,
                   "physics: worker threads for the modal analyses (0: one per core)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("-o,--output", args->output, "Model file to write (JSON)");
   cmd->add_option("--folds", args->folds, "Cross-validation folds K >= 2; 0 skips it")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", args->seed, "Seed of the cross-validation shuffle")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--frequency-transform", args->frequency_transform,
                   "quadratic: space the frequency is fitted in: log (default), identity (the "
                   "paper), inverse-square");
@@ -179,7 +182,7 @@ void register_fit(CLI::App& app) {
                 "quadratic: the paper's form (f and zeta fitted directly); the transform options "
                 "override it");
   add_format_option(*cmd, args->format);
-  cmd->callback([args] {
+  cmd->callback([args, cmd] {
     const bool physics = args->model == "physics";
     if (args->model != "quadratic" && !physics) {
       throw InvalidArgument("--model '" + args->model +
@@ -197,6 +200,12 @@ void register_fit(CLI::App& app) {
     }
     if (!physics && !args->robot.empty()) {
       throw InvalidArgument("--robot applies to --model physics only");
+    }
+    if (!physics && cmd->count("--threads") > 0) {
+      throw InvalidArgument("--threads applies to --model physics only");
+    }
+    if (args->folds == 0 && cmd->count("--seed") > 0) {
+      throw InvalidArgument("--seed shuffles the cross-validation, which --folds 0 skips");
     }
     if (args->folds == 1) {
       throw InvalidArgument("--folds 1: cross-validation needs at least 2 folds (0 skips it)");

@@ -108,7 +108,8 @@ void register_identify(CLI::App& app) {
   cmd->add_option("--method", args->method, "Estimator: " + methods)->capture_default_str();
   cmd->add_option("--modes", args->modes,
                   "Number of modes wanted, the strongest (0: every significant one)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--band-hz", args->band_hz, "Only modes in the band LO:HI [Hz]");
   cmd->add_option("--start-s", args->start_s, "The decay window starts no earlier than this [s]");
   cmd->add_option("--end-s", args->end_s, "The decay window ends no later than this [s]");
@@ -123,9 +124,13 @@ void register_identify(CLI::App& app) {
   cmd->add_option("--joint", args->joints,
                   "Joint command column [rad], repeated: identify the decay after each stop");
   cmd->add_option("--stop", args->stop, "With --joint: which stop to report, from 0")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   add_format_option(*cmd, args->format);
-  cmd->callback([args] {
+  cmd->callback([args, cmd] {
+    // Options that would otherwise be ignored.
+    if (cmd->count("--stop") > 0 && args->joints.empty())
+      throw InvalidArgument("--stop picks a stop of the --joint commands; give --joint");
     IdentifyOptions options;
     options.method = parse_identify_method(args->method);
     options.modes = args->modes;
@@ -137,13 +142,16 @@ void register_identify(CLI::App& app) {
     options.validate();
     if (!args->time.empty() && args->sample_rate_hz)
       throw InvalidArgument("give either --time or --sample-rate-hz, not both");
-    if (args->sample_rate_hz &&
-        !(*args->sample_rate_hz > 0.0 && std::isfinite(*args->sample_rate_hz)))
+    if (args->sample_rate_hz && !(*args->sample_rate_hz > 0.0 && *args->sample_rate_hz <= 1e9))
       throw InvalidArgument("--sample-rate-hz " + format_number(*args->sample_rate_hz) +
-                            " must be finite and > 0");
+                            " must be in (0, 1e9] Hz");
 
     const CsvTable table = read_csv(args->file);
     const bool uniform = args->sample_rate_hz.has_value();
+    if (uniform && args->signal.empty() && table.has("time_s"))
+      throw InvalidArgument(table.source +
+                            " has a time_s column: drop --sample-rate-hz to use "
+                            "it, or name the --signal to identify");
     const std::string time_name = args->time.empty() ? "time_s" : args->time;
     std::vector<double> time;
     if (uniform) {

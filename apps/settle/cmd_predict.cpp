@@ -116,7 +116,7 @@ void register_predict(CLI::App& app) {
                   "describes one mode (quadratic) gives that one")
       ->check(CLI::Range(std::size_t{1}, std::size_t{6}));
   add_format_option(*cmd, args->format);
-  cmd->callback([args] {
+  cmd->callback([args, cmd] {
     // A physics model checks the pose and payload against its own robot's limits; a bad model
     // file is reported after the arguments, as before.
     PoseModelFile file;
@@ -127,6 +127,11 @@ void register_predict(CLI::App& app) {
       file_error = std::current_exception();
     }
     const bool physics = file.model && file.model->kind() == "physics";
+    if (physics && cmd->count("--robot") > 0) {
+      throw InvalidArgument(
+          "--robot applies to a quadratic model; a physics model checks the "
+          "pose against the robot it was fitted to");
+    }
     const JointPose pose = parse_pose_deg(args->pose_deg);
     if (!std::isfinite(args->payload_kg) || args->payload_kg < 0.0) {
       throw InvalidArgument("--payload-kg " + format_number(args->payload_kg) +

@@ -25,14 +25,35 @@ struct ShapeArgs {
   TrajectoryFormat format = TrajectoryFormat::csv;
   std::string model;
   std::optional<double> payload_kg;
+  bool allow_extrapolation = false;
 };
+
+// shape --model refuses a prediction whose 1-std spread exceeds this fraction of its frequency
+// (far outside the calibration, where the model's widened std says it no longer knows), or a
+// clamped one, unless --allow-extrapolation (docs/trajectories.md).
+constexpr double kMaxRelativeStd = 0.25;
+
+void check_prediction(const ModePrediction& p, std::size_t segment, bool allow) {
+  if (allow) return;
+  if (p.clamped || !(p.frequency_std_hz <= kMaxRelativeStd * p.frequency_hz)) {
+    char line[320];
+    std::snprintf(line, sizeof line,
+                  "shape --model: move %zu ends where the model predicts %.4g Hz +- %.4g Hz "
+                  "(1 std)%s, a spread above %.0f %% of the frequency: the pose is too far "
+                  "outside the calibration to shape for; calibrate there, or pass "
+                  "--allow-extrapolation",
+                  segment, p.frequency_hz, p.frequency_std_hz,
+                  p.clamped ? ", clamped to the training range" : "", 100 * kMaxRelativeStd);
+    throw InvalidArgument(line);
+  }
+}
 
 // One shaper per move: the moves end where the input comes to rest (find_stops on the input
 // sampled at 1 kHz), and each move's shaper is designed for the mode the model predicts at its
 // end pose, the pose whose vibration the shaper has to cancel.
 std::vector<SegmentShaper> model_segments(const JointTrajectory& input, const PoseModel& model,
                                           double payload_kg, ShaperOptions options,
-                                          std::string& log) {
+                                          std::string& log, bool allow_extrapolation) {
   if (input.joints() != kPoseJointCount) {
     throw InvalidArgument("shape --model: the trajectory has " + std::to_string(input.joints()) +
                           " joints; the pose model needs 6");
@@ -59,6 +80,7 @@ std::vector<SegmentShaper> model_segments(const JointTrajectory& input, const Po
     JointPose pose{};
     for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = grid.positions_rad[j][ends[k]];
     const ModePrediction p = model.predict(pose, payload_kg);
+    check_prediction(p, k + 1, allow_extrapolation);
     options.frequency_hz = p.frequency_hz;
     options.damping = format_number(p.damping_ratio);
     if (options.shaper == "si") {
@@ -143,11 +165,17 @@ void register_shape(CLI::App& app) {
       "Pose model JSON (settle fit): one shaper per move, designed for the mode "
       "predicted at the move's end pose (needs --payload-kg; --shaper defaults to zvd)");
   cmd->add_option("--payload-kg", a->payload_kg, "Payload [kg] for --model");
-  cmd->callback([a] {
+  cmd->add_flag("--allow-extrapolation", a->allow_extrapolation,
+                "With --model: shape even where the prediction's 1-std spread exceeds 25 % of "
+                "its frequency (far outside the calibration) or was clamped");
+  cmd->callback([a, cmd] {
     if (!a->model.empty()) {
       if (!a->payload_kg) throw InvalidArgument("shape --model needs --payload-kg");
-      if (a->shaper.frequency_hz || !a->shaper.modes.empty()) {
-        throw InvalidArgument("shape --model designs the modes itself; drop --frequency-hz/--mode");
+      if (a->shaper.frequency_hz || !a->shaper.modes.empty() || cmd->count("--damping") > 0 ||
+          !a->shaper.band_hz.empty()) {
+        throw InvalidArgument(
+            "shape --model designs for the predicted modes itself; drop "
+            "--frequency-hz/--mode/--damping/--band-hz");
       }
       ShaperOptions options = a->shaper;
       if (options.shaper.empty()) options.shaper = "zvd";
@@ -155,7 +183,7 @@ void register_shape(CLI::App& app) {
       const JointTrajectory input = read_trajectory_csv(a->input);
       std::string log;
       const std::vector<SegmentShaper> segments =
-          model_segments(input, *file.model, *a->payload_kg, options, log);
+          model_segments(input, *file.model, *a->payload_kg, options, log, a->allow_extrapolation);
       ShapeOptions shape_options;
       shape_options.sample_rate_hz = options.sample_rate_hz;
       shape_options.centre_delay = a->centre_delay;
@@ -165,6 +193,8 @@ void register_shape(CLI::App& app) {
       return;
     }
     if (a->payload_kg) throw InvalidArgument("--payload-kg is only used with --model");
+    if (a->allow_extrapolation)
+      throw InvalidArgument("--allow-extrapolation is only used with --model");
     if (a->shaper.shaper.empty()) {
       throw InvalidArgument(
           "shape needs --shaper NAME and the mode to shape (--frequency-hz F --damping Z, or "

@@ -57,7 +57,8 @@ void register_simulate(CLI::App& app) {
                   "Bandwidth of the motor position servo [Hz]; 0 = ideal")
       ->capture_default_str();
   cmd->add_option("--seed", args->config.seed, "Seed of the accelerometer noise")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--settle-s", args->settle_s,
                   "Seconds simulated after the last trajectory sample (the free decay)")
       ->capture_default_str();

@@ -13,6 +13,9 @@ namespace settle::cli {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
+// Command rates of real controllers lie well inside: ServoJ 33 Hz … EtherCAT 8 kHz.
+constexpr double kMinRateHz = 1.0;
+constexpr double kMaxRateHz = 100000.0;
 
 struct TrajectoryArgs {
   std::string from_deg, to_deg;
@@ -95,13 +98,28 @@ void register_trajectory(CLI::App& app) {
   cmd->add_option("--max-jerk-deg-s3", a->max_jerk_deg_s3,
                   "Jerk limit [deg/s^3] (scurve): one value, or one per joint");
   cmd->add_option("--joint-names", a->joint_names, "Column names J1,…,JN (default J1 … JN)");
-  cmd->add_option("--sample-rate-hz", a->sample_rate_hz, "Command rate of the output [Hz]")
+  cmd->add_option("--sample-rate-hz", a->sample_rate_hz,
+                  "Command rate of the output [Hz], 1 to 100000")
       ->capture_default_str();
   cmd->add_option("-o,--output", a->output, "Output file (default: stdout)");
   add_trajectory_format_option(*cmd, a->format);
-  cmd->callback([a] {
+  cmd->callback([a, cmd] {
     PathRequest r;
     r.profile = parse_profile(a->profile);
+    if (r.profile == Profile::trapezoid && !a->max_jerk_deg_s3.empty()) {
+      throw InvalidArgument(
+          "--max-jerk-deg-s3 applies to --profile scurve; a trapezoid has no "
+          "jerk limit");
+    }
+    if (a->via_deg.empty() && cmd->count("--dwell-s") > 0) {
+      throw InvalidArgument("--dwell-s is the rest at each --via-deg stop; there is none");
+    }
+    if (!std::isfinite(a->sample_rate_hz) || a->sample_rate_hz < kMinRateHz ||
+        a->sample_rate_hz > kMaxRateHz) {
+      throw InvalidArgument("--sample-rate-hz " + format_number(a->sample_rate_hz) +
+                            " must be in [" + format_number(kMinRateHz) + ", " +
+                            format_number(kMaxRateHz) + "] Hz (a robot's command rate)");
+    }
     r.waypoints_rad.push_back(parse_degrees(a->from_deg, "--from-deg"));
     for (const std::string& via : a->via_deg)
       r.waypoints_rad.push_back(parse_degrees(via, "--via-deg"));

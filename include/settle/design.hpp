@@ -10,6 +10,7 @@
 /// samples so that its vibration vector at the mode is preserved, Murphy & Watanabe 1992). A
 /// mode at or above the rate's Nyquist frequency is refused.
 
+#include <cstddef>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -19,6 +20,20 @@
 #include "settle/shaper.hpp"
 
 namespace settle {
+
+/// Mode frequencies a design accepts [Hz]: far beyond any structure settle shapes, and the
+/// bounds that keep every duration, sample count and scan grid of a design finite.
+inline constexpr double kMinDesignFrequencyHz = 1e-3;
+/// See kMinDesignFrequencyHz.
+inline constexpr double kMaxDesignFrequencyHz = 1e6;
+/// Smallest vibration tolerance (vtol) of the EI family and SI: below it the designs cannot be
+/// verified in double precision (an SI design at 1e-6 fails its own check).
+inline constexpr double kMinVtol = 1e-5;
+/// Largest ratio of the highest to the lowest frequency one SI design covers.
+inline constexpr double kMaxSiBandRatio = 1e3;
+/// Most impulses of a multi-mode design (the product of the per-mode counts, or on a grid the
+/// samples it spans, whichever is smaller): 6 modes of zvd, 10 of zv.
+inline constexpr std::size_t kMaxDesignImpulses = 1024;
 
 /// The shaper designs settle knows, by their CLI names.
 enum class ShaperKind { zv, zvd, zvdd, zvddd, mzv, ei, ei2, ei3, si };
@@ -118,9 +133,13 @@ struct SiSpec {
 /// shaper within 20 periods of the lowest band frequency (4096 samples on a grid) meets it.
 Shaper si(const SiSpec& spec);
 
+/// Most samples a shaper on a command grid may span (the streaming filter's largest delay).
+inline constexpr double kMaxShaperSamples = 1e7;
+
 /// Puts a continuous shaper designed for `mode` on the grid of `sample_rate_hz`: each impulse
 /// is split between its two neighbouring samples so that its vibration vector at the mode is
-/// preserved; the result is renormalised to ΣA = 1, so V(mode) = 0 stays exactly 0.
+/// preserved; the result is renormalised to ΣA = 1, so V(mode) = 0 stays exactly 0. Throws
+/// InvalidArgument when the shaper spans more than kMaxShaperSamples samples.
 Shaper discretize(const Shaper& shaper, const Mode& mode, double sample_rate_hz);
 
 /// A closed interval [low, high] of a quantity (frequency [Hz] or damping ratio).

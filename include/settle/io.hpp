@@ -50,8 +50,11 @@ CsvTable read_csv(const std::filesystem::path& path);
 std::string format_csv(const std::vector<std::string>& columns,
                        const std::vector<std::vector<double>>& column_data);
 
-/// Writes `content` to `path` atomically (temporary file in the same directory, then rename).
-/// Throws IoError on failure, leaving no partial file behind.
+/// Writes `content` to `path` atomically (temporary file in the same directory, then rename),
+/// keeping an existing file's permissions. Through a symlink the file it points to is
+/// replaced (the link stays); a device, FIFO or socket (or a link to one) is written in
+/// place, never replaced by a regular file. Throws IoError naming `path` (never the
+/// temporary file) and the reason on failure, leaving no partial file behind.
 void write_file_atomic(const std::filesystem::path& path, std::string_view content);
 
 /// The whole content of a file; throws IoError naming the path when it cannot be opened or

@@ -77,9 +77,10 @@ struct CalibrationSample {
   friend bool operator==(const CalibrationSample&, const CalibrationSample&) = default;
 };
 
-/// What is wrong with a sample, or nothing: non-finite values, a negative payload and, for an
-/// identified sample, a frequency ≤ 0, a damping outside [0, 1) or a negative std. One rule for
-/// every reader (the CSV reader names the line, fits name the sample index).
+/// What is wrong with a sample, or nothing: non-finite values, an angle beyond ±100 rad, a
+/// payload outside [0, 1e4] kg and, for an identified sample, a frequency outside (0, 1e6] Hz,
+/// a damping outside [0, 1) or a negative std. One rule for every reader (the CSV reader names
+/// the line, fits name the sample index).
 std::optional<std::string> sample_problem(const CalibrationSample& sample);
 
 /// The calibration dataset: every stop of a calibration run, identified or not.

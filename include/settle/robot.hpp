@@ -157,6 +157,15 @@ std::vector<std::string> robot_names();
 /// InvalidData for a malformed one.
 RobotDescription read_robot_description(std::string_view name_or_path);
 
+/// Parses the JSON text of a description as if read from `path` (its "mjcf" is relative to
+/// the path's folder; the MJCF itself is not read). Throws InvalidData naming the path for
+/// malformed JSON (or nesting deeper than 64 levels), a missing or mistyped key, or a value
+/// outside its range: mass_scale in [1e-3, 1e3], damping_beta_s in [0, 1] s, payload max_kg
+/// in [0, 1e4] kg, com_m within 10 m, radius_of_gyration_m in [0, 10] m, max_speed_deg_s in
+/// [1e-3, 1e5] deg/s, stiffnesses in (0, 1e12] Nm/rad.
+RobotDescription parse_robot_description(std::string_view json_text,
+                                         const std::filesystem::path& path);
+
 /// A payload rigidly attached to PayloadSpec::body.
 struct Payload {
   /// Mass [kg], in [0, PayloadSpec::max_kg].

@@ -18,8 +18,11 @@ struct SensitivityPoint {
   friend bool operator==(const SensitivityPoint&, const SensitivityPoint&) = default;
 };
 
-/// V(f) of `shaper` for a system of damping ratio `damping_ratio` at `points` (≥ 2)
-/// frequencies evenly spaced over [from_hz, to_hz] (0 < from_hz < to_hz).
+/// Most points of a sensitivity curve.
+inline constexpr int kMaxSensitivityPoints = 1'000'000;
+
+/// V(f) of `shaper` for a system of damping ratio `damping_ratio` at `points` (2 to
+/// kMaxSensitivityPoints) frequencies evenly spaced over [from_hz, to_hz] (0 < from_hz < to_hz).
 std::vector<SensitivityPoint> sensitivity_curve(const Shaper& shaper, double damping_ratio,
                                                 double from_hz, double to_hz, int points);
 

@@ -58,7 +58,7 @@ std::string_view to_string(CommandInterpolation interpolation);
 /// Defaults: the paper's sensor (Table 2: ±16 g, 0.488 mg/LSB, 26.667 kHz), an IIS3DWB-class
 /// part.
 struct AccelerometerConfig {
-  /// Sample rate [Hz], in (0, 1e6].
+  /// Sample rate [Hz], in [1, 1e6].
   double sample_rate_hz = 26667.0;
   /// Full-scale range ±range [m/s²], > 0.
   double range_mps2 = 16.0 * kStandardGravity;
@@ -79,7 +79,7 @@ struct AccelerometerConfig {
 
 /// Settings of a Twin.
 struct TwinConfig {
-  /// Setpoint rate of the controller [Hz], in (0, 10000]: 33 (ServoJ), 125, 500, 1000.
+  /// Setpoint rate of the controller [Hz], in [1, 10000]: 33 (ServoJ), 125, 500, 1000.
   double command_rate_hz = 500.0;
   /// How the reference moves between setpoints.
   CommandInterpolation interpolation = CommandInterpolation::linear;
