@@ -13,7 +13,7 @@ endif()
 
 option(SETTLE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SETTLE_BUILD_BENCH "Build the Google Benchmark targets" ON)
-option(SETTLE_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+option(SETTLE_SANITIZE "Build with address and undefined-behaviour sanitizers (reports are fatal)" OFF)
 
 # Every dependency is a Debian package (scripts/setup.sh installs them); nothing is downloaded.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -27,9 +27,16 @@ function(settle_warnings target)
                                            -Wno-sign-conversion -Werror)
 endfunction()
 
+# The sanitizer build of scripts/check_clang.sh: every report is fatal (-fno-sanitize-recover),
+# and with clang the code is also instrumented for libFuzzer's coverage, so that one build
+# serves the suite and the fuzz targets of tests/fuzz.
 if(SETTLE_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    add_compile_options(-fsanitize=fuzzer-no-link)
+  endif()
 endif()
 
 configure_file(include/settle/version.hpp.in ${CMAKE_BINARY_DIR}/generated/settle/version.hpp @ONLY)
@@ -81,6 +88,10 @@ add_subdirectory(apps/settle)
 if(SETTLE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  # libFuzzer ships with clang only.
+  if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    add_subdirectory(tests/fuzz)
+  endif()
 endif()
 if(SETTLE_BUILD_BENCH)
   add_subdirectory(bench)

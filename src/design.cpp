@@ -56,45 +56,31 @@ void check_vtol(double vtol, std::string_view who) {
 
 namespace {
 
-// Impulses of the single-mode design of each kind (si: unused).
-double impulses_per_mode(ShaperKind kind) {
-  switch (kind) {
-    case ShaperKind::zv:
-      return 2;
-    case ShaperKind::zvd:
-    case ShaperKind::mzv:
-      return 3;
-    case ShaperKind::zvdd:
-    case ShaperKind::ei:
-      return 4;
-    case ShaperKind::zvddd:
-    case ShaperKind::ei2:
-      return 5;
-    case ShaperKind::ei3:
-    case ShaperKind::si:
-      return 6;
-  }
-  return 6;
-}
+// The size of each kind's single-mode design: its impulses, and an upper bound of its
+// duration in damped periods of the mode (si: unused).
+struct KindSize {
+  double impulses = 6.0;
+  double periods = 2.0;
+};
 
-// An upper bound of each kind's duration in damped periods of its mode.
-double duration_periods(ShaperKind kind) {
+KindSize kind_size(ShaperKind kind) {
   switch (kind) {
     case ShaperKind::zv:
-      return 0.5;
+      return {2, 0.5};
     case ShaperKind::zvd:
     case ShaperKind::mzv:
     case ShaperKind::ei:
-      return 1.0;
+      return {3, 1.0};
     case ShaperKind::zvdd:
     case ShaperKind::ei2:
-      return 1.5;
+      return {4, 1.5};
     case ShaperKind::zvddd:
     case ShaperKind::ei3:
+      return {5, 2.0};
     case ShaperKind::si:
-      return 2.0;
+      break;
   }
-  return 2.0;
+  return {};
 }
 
 Shaper finish(Shaper continuous, const Mode& mode, double sample_rate_hz) {
@@ -237,12 +223,12 @@ Shaper design(const DesignRequest& request) {
   if (request.kind != ShaperKind::si) {
     // The convolution of one shaper per mode multiplies their impulse counts (on a grid,
     // coinciding samples merge): bounded before the work is done.
-    const double per_mode = impulses_per_mode(request.kind);
-    double estimate = std::pow(per_mode, static_cast<double>(request.modes.size()));
+    const KindSize size = kind_size(request.kind);
+    double estimate = std::pow(size.impulses, static_cast<double>(request.modes.size()));
     if (request.sample_rate_hz > 0.0) {
       double span = 0.0;
       for (const Mode& m : request.modes) {
-        span += duration_periods(request.kind) * m.damped_period_s() * request.sample_rate_hz + 2.0;
+        span += size.periods * m.damped_period_s() * request.sample_rate_hz + 2.0;
       }
       estimate = std::min(estimate, span + 1.0);
     }

@@ -59,15 +59,8 @@ expect_code 3 "log without acc" -- calibrate --log "$tmp/noacc.csv" --payload-kg
 expect_in "$tmp/err" "acc_x" "missing column named"
 
 # shape --model: a model fitted to a smooth synthetic dataset, a path with two moves.
-awk 'BEGIN {
-  pi = 3.14159265358979; d = pi / 180
-  print "q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,payload_kg,frequency_hz,damping_ratio,frequency_std_hz,damping_std,quality,identified"
-  for (m = 0; m <= 16; m += 8) for (a2 = 0; a2 <= 90; a2 += 15) for (a3 = 0; a3 <= 120; a3 += 30)
-    for (a4 = -120; a4 <= 0; a4 += 30) for (a5 = -60; a5 <= 60; a5 += 60) {
-      f = 21 / sqrt(1 + m * (0.05 + 0.04 * sin(a2 * d + 0.5 * a3 * d)^2 + 0.01 * cos(a5 * d)))
-      printf "0,%.6f,%.6f,%.6f,%.6f,0,%g,%.6f,%.6f,0.01,0.0005,0.95,1\n", a2*d, a3*d, a4*d, a5*d, m, f, 0.004 + 6.3e-4 * f
-    }
-}' >"$tmp/data.csv"
+source "$(dirname "$0")/cli_data.sh"
+synthetic_dataset "$tmp/data.csv"
 expect_code 0 "fit" -- fit "$tmp/data.csv" --model quadratic -o "$tmp/m.json"
 expect_code 0 "plan a path" -- trajectory --from-deg 0,0,30,-60,0,0 --via-deg 0,45,60,-60,0,0 \
   --to-deg 0,90,120,-30,60,0 --dwell-s 0.5 -o "$tmp/path.csv"

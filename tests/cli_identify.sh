@@ -12,24 +12,7 @@ expect_near() {  # expect_near VALUE TRUTH RELATIVE_TOLERANCE DESCRIPTION
   fi
 }
 
-# decay FILE RATE SECONDS "F1 Z1 A1 [F2 Z2 A2]" NOISE [HEADER]: offset 0.98 g, quantised to
-# 0.488 mg, Gaussian noise (Box-Muller on awk's seeded generator).
-decay() {
-  awk -v rate="$2" -v T="$3" -v modes="$4" -v noise="$5" -v header="${6:-time_s,acc}" 'BEGIN {
-    srand(7); n = split(modes, m, " "); pi = atan2(0, -1); print header
-    for (i = 0; i < rate * T; i++) {
-      t = i / rate; v = 0.98
-      for (k = 1; k <= n; k += 3) {
-        wn = 2 * pi * m[k]; z = m[k + 1]
-        v += m[k + 2] * exp(-z * wn * t) * cos(wn * sqrt(1 - z * z) * t + 0.3)
-      }
-      u1 = rand(); if (u1 < 1e-12) u1 = 1e-12
-      v += noise * sqrt(-2 * log(u1)) * cos(2 * pi * rand())
-      v = int(v / 0.000488 + (v > 0 ? 0.5 : -0.5)) * 0.000488
-      if (header == "acc") printf "%.6f\n", v; else printf "%.7f,%.6f\n", t, v
-    }
-  }' >"$1"
-}
+source "$(dirname "$0")/cli_data.sh"  # decay
 
 decay "$tmp/one.csv" 3000 1.5 "10 0.02 0.2" 0.01
 decay "$tmp/two.csv" 3000 2 "8 0.02 0.2 21 0.03 0.1" 0.005

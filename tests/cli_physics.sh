@@ -9,21 +9,9 @@ first_number() {  # first_number KEY FILE: the first value of "KEY" in a JSON fi
 }
 
 # A small dataset from the twin's modal truth (settle modes): 4 x 3 x 2 poses at 0, 8, 16 kg.
-echo "q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,payload_kg,frequency_hz,damping_ratio,frequency_std_hz,damping_std,quality,identified" >"$tmp/data.csv"
-for m in 0 8 16; do
-  for a2 in 0 -30 -60 -90; do
-    for a3 in 30 75 120; do
-      for a5 in 60 120; do
-        "$settle" modes --robot cr16 --pose-deg "0,$a2,$a3,0,$a5,0" --payload-kg $m --format json >"$tmp/modes.json" || { echo "FAIL: settle modes"; exit 1; }
-        f=$(first_number frequency_hz "$tmp/modes.json")
-        z=$(first_number damping_ratio "$tmp/modes.json")
-        awk -v a2=$a2 -v a3=$a3 -v a5=$a5 -v m=$m -v f=$f -v z=$z 'BEGIN {
-          d = 3.14159265358979 / 180
-          printf "0,%.9f,%.9f,0,%.9f,0,%g,%s,%s,%g,%g,0.99,1\n", a2*d, a3*d, a5*d, m, f, z, 0.003*f, 0.08*z }' >>"$tmp/data.csv"
-      done
-    done
-  done
-done
+source "$(dirname "$0")/cli_data.sh"
+modal_truth_dataset "$settle" "$tmp/data.csv" "0 8 16" "0 -30 -60 -90" "30 75 120" "60 120" ||
+  { echo "FAIL: settle modes"; exit 1; }
 echo "0,0.5,0.5,-0.5,1.5,0,8,0,0,0,0,0,0" >>"$tmp/data.csv"  # one failed stop
 
 # A nominal description 25 % too heavy, so the fit has something to do.

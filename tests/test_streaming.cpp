@@ -1,5 +1,5 @@
-// Tests of the streaming shaper. This file is its own test binary because it replaces the
-// global operator new with a counting one, to prove that the real-time path never allocates.
+// Tests of the streaming shaper. Its own test binary, linked with the allocation counter
+// (counting_allocator.hpp), to prove that the real-time path never allocates.
 
 #include <gtest/gtest.h>
 
@@ -11,82 +11,12 @@
 #include <numbers>
 #include <random>
 
+#include "counting_allocator.hpp"
 #include "settle/design.hpp"
 #include "settle/error.hpp"
 #include "settle/streaming.hpp"
 #include "settle/trajectory.hpp"
 #include "test_support.hpp"
-
-namespace {
-std::atomic<long> g_allocations{0};
-
-void* counted(std::size_t n, std::size_t align = 0) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (n == 0) n = 1;
-  void* p = align > alignof(std::max_align_t)
-                ? std::aligned_alloc(align, (n + align - 1) / align * align)
-                : std::malloc(n);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-}  // namespace
-
-void* operator new(std::size_t n) {
-  return counted(n);
-}
-void* operator new[](std::size_t n) {
-  return counted(n);
-}
-void* operator new(std::size_t n, std::align_val_t a) {
-  return counted(n, static_cast<std::size_t>(a));
-}
-void* operator new[](std::size_t n, std::align_val_t a) {
-  return counted(n, static_cast<std::size_t>(a));
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, const std::nothrow_t&) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, const std::nothrow_t&) noexcept {
-  std::free(p);
-}
 
 using namespace settle;
 
@@ -288,30 +218,43 @@ TEST(Streaming, SwitchingAtStopsNeverJumps) {
   }
 }
 
-// The proof for the real-time path: after setup, step(), next_segment() and reset() never
-// call operator new.
+// The proof for the real-time path: after setup, step(), next_segment() and reset() make no
+// allocation of any kind (every operator new form, malloc, calloc, realloc, aligned_alloc),
+// on every path of step(): the fast single-segment kernel and the superposition of several
+// segments, for every joint count with its own kernel (1 to 8) and the generic one (9, 13),
+// and the refused call with wrong span sizes.
 TEST(Streaming, NoAllocationAfterSetup) {
-  const long before_probe = g_allocations.load();
-  { std::vector<double> probe(10); }
-  ASSERT_GT(g_allocations.load(), before_probe) << "the counting operator new is not in use";
+  test::start_counting_allocations();
+  const long made = test::allocate_one_of_each();
+  ASSERT_EQ(test::stop_counting_allocations(), made) << "the allocation counter misses some";
 
-  StreamingConfig cfg;
-  cfg.joints = 6;
   const Shaper a = zvd(Mode{6.0, 0.02}, 1000.0), b = ei3(Mode{9.0, 0.05}, 0.05, 1000.0);
-  StreamingShaper filter(cfg, a, std::vector<double>(6, 0.1));
-  std::vector<double> in(6), out(6);
-  const std::vector<double> home(6, 0.2);
-  const long start = g_allocations.load();
-  bool use_b = true;
-  for (int k = 0; k < 20000; ++k) {
-    for (std::size_t j = 0; j < 6; ++j) in[j] = std::sin(1e-3 * k + static_cast<double>(j));
-    if (k % 1500 == 0) {
-      if (filter.next_segment(use_b ? b : a)) use_b = !use_b;
+  for (std::size_t joints : {1, 2, 3, 4, 5, 6, 7, 8, 9, 13}) {
+    StreamingConfig cfg;
+    cfg.joints = joints;
+    StreamingShaper filter(cfg, a, std::vector<double>(joints, 0.1));
+    std::vector<double> in(joints), out(joints), too_short(joints - 1), too_long(joints + 1);
+    const std::vector<double> home(joints, 0.2);
+    bool use_b = true;
+    long refused = 0;
+    test::start_counting_allocations();
+    for (int k = 0; k < 6000; ++k) {
+      for (std::size_t j = 0; j < joints; ++j) in[j] = std::sin(1e-3 * k + static_cast<double>(j));
+      // Switches every 150 ticks, faster than a shaper rings out: several segments at once
+      // (the superposition path), then a long stretch on one (the fast path).
+      if (k < 3000 && k % 150 == 0) {
+        if (filter.next_segment(use_b ? b : a)) use_b = !use_b;
+      }
+      if (k == 4321) filter.reset(home);
+      if (k % 1000 == 7) {
+        refused += !filter.step(too_short, out);
+        refused += !filter.step(in, too_long);
+      }
+      filter.step(in, out);
     }
-    if (k == 12345) filter.reset(home);
-    filter.step(in, out);
+    EXPECT_EQ(test::stop_counting_allocations(), 0) << joints << " joints";
+    EXPECT_EQ(refused, 12) << joints << " joints";
   }
-  EXPECT_EQ(g_allocations.load() - start, 0);
 }
 
 TEST(Streaming, RefusesANewSegmentWhileFull) {

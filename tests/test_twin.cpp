@@ -11,49 +11,16 @@
 #include <cmath>
 #include <complex>
 #include <cstdlib>
+#include <filesystem>
 #include <new>
 #include <numbers>
 
+#include "counting_allocator.hpp"
 #include "settle/error.hpp"
 #include "settle/identify.hpp"
+#include "settle/io.hpp"
 #include "settle/twin.hpp"
 #include "test_support.hpp"
-
-// ---- a counting operator new: proves that Twin::step allocates nothing -----------------------
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-void* counted_malloc(std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  return std::malloc(n == 0 ? 1 : n);
-}
-// Out of line so the compiler does not pair the replaced operator new with free().
-[[gnu::noinline]] void counted_free(void* p) noexcept {
-  std::free(p);
-}
-}  // namespace
-
-void* operator new(std::size_t n) {
-  if (void* p = counted_malloc(n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  if (void* p = counted_malloc(n)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  counted_free(p);
-}
-void operator delete[](void* p) noexcept {
-  counted_free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  counted_free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  counted_free(p);
-}
 
 using namespace settle;
 
@@ -481,32 +448,68 @@ void* mujoco_counted_malloc(std::size_t n) {
 }
 }  // namespace
 
+// Every path of step() allocates nothing: in-limit setpoints, clamped ones, rejected ones
+// (wrong size, non-finite) and, once the state has diverged, the refusal to advance.
 TEST(TwinRealTime, StepAllocatesNothing) {
+  test::start_counting_allocations();
+  const long made = test::allocate_one_of_each();
+  ASSERT_EQ(test::stop_counting_allocations(), made) << "the allocation counter misses some";
+
   const Robot robot = load_robot("cr16", 16);
   Twin twin(robot, TwinConfig{}, deg({0, 0, 90, 0, 90, 0}));
   std::vector<double> setpoint = deg({0, 0, 90, 0, 90, 0});
+  const std::vector<double> beyond = deg({0, 0, 170, 0, 90, 0}), short_one(5, 0.0);
+  std::vector<double> not_finite = setpoint;
+  not_finite[2] = std::nan("");
   auto* const previous = mju_user_malloc;
   mju_user_malloc = mujoco_counted_malloc;
-  g_allocations = 0;
   g_mujoco_allocations = 0;
-  g_counting = true;
+  int seen[4] = {};
   double sink = 0;
+  test::start_counting_allocations();
   for (int k = 0; k < 200; ++k) {
     setpoint[1] = 0.1 * std::sin(0.01 * k);
-    sink += static_cast<double>(twin.step(setpoint));
-    sink += twin.sample_acc_mps2()[0] + twin.energy_j();
+    const std::span<const double> command = k % 10 == 3   ? std::span<const double>(beyond)
+                                            : k % 10 == 5 ? std::span<const double>(short_one)
+                                            : k % 10 == 7 ? std::span<const double>(not_finite)
+                                                          : std::span<const double>(setpoint);
+    const StepStatus status = twin.step(command);
+    ++seen[static_cast<int>(status)];
+    sink += twin.sample_acc_mps2()[0] + twin.energy_j() + twin.time_s();
   }
-  g_counting = false;
+  EXPECT_EQ(test::stop_counting_allocations(), 0);
   mju_user_malloc = previous;
-  EXPECT_EQ(g_allocations.load(), 0);
   EXPECT_EQ(g_mujoco_allocations.load(), 0);
   EXPECT_TRUE(std::isfinite(sink));
-  // The counter works: a vector allocates.
-  g_counting = true;
-  std::vector<double>* v = new std::vector<double>(10);
-  g_counting = false;
-  delete v;
-  EXPECT_GE(g_allocations.load(), 1);
+  EXPECT_EQ(seen[static_cast<int>(StepStatus::ok)], 140);
+  EXPECT_EQ(seen[static_cast<int>(StepStatus::clamped)], 20);
+  EXPECT_EQ(seen[static_cast<int>(StepStatus::rejected)], 40);
+
+  // Diverging takes a rig whose motor may go anywhere (range ±1e300 rad): a setpoint of 1e300
+  // rad overflows the spring torque. The step that diverges and every one after it.
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("settle_twin_diverge_" + std::to_string(test::seed()));
+  std::filesystem::create_directories(dir);
+  std::string xml = read_text_file(data_dir() / "robots" / "rig.xml");
+  const std::string range = "range=\"-3.141592653589793 3.141592653589793\"";
+  ASSERT_NE(xml.find(range), std::string::npos);
+  xml.replace(xml.find(range), range.size(), "range=\"-1e300 1e300\"");
+  write_file_atomic(dir / "rig.xml", xml);
+  std::filesystem::copy_file(data_dir() / "robots" / "rig.json", dir / "rig.json",
+                             std::filesystem::copy_options::overwrite_existing);
+  const Robot loose(read_robot_description((dir / "rig.json").string()), Payload{});
+  Twin runaway(loose, TwinConfig{}, std::vector<double>{0.0});
+  const std::vector<double> far{1e300};
+  mju_user_malloc = mujoco_counted_malloc;
+  g_mujoco_allocations = 0;
+  int diverged = 0;
+  test::start_counting_allocations();
+  for (int k = 0; k < 20; ++k) diverged += runaway.step(far) == StepStatus::diverged;
+  EXPECT_EQ(test::stop_counting_allocations(), 0);
+  mju_user_malloc = previous;
+  EXPECT_EQ(g_mujoco_allocations.load(), 0);
+  EXPECT_EQ(diverged, 20);
+  std::filesystem::remove_all(dir);
 }
 
 // ---- simulate() and bad input ------------------------------------------------------------------
