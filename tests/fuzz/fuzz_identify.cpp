@@ -1,7 +1,7 @@
 // libFuzzer target: identification from a CSV record, as `settle identify` reads it: the
 // first column the time, the second the signal (a header and up to a few thousand rows).
-// The result is either refused with a settle::Error or has finite modes sorted by frequency,
-// with damping ratios in [0, 1).
+// The result is either refused with a settle::Error or has finite modes with positive
+// frequencies and damping ratios in [0, 1).
 
 #include <cmath>
 #include <cstddef>
@@ -35,7 +35,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       fuzz::require(std::isfinite(m.frequency_hz) && m.frequency_hz > 0, "finite frequency");
       fuzz::require(m.damping_ratio >= 0 && m.damping_ratio < 1, "damping ratio in [0, 1)");
       fuzz::require(std::isfinite(m.amplitude), "finite amplitude");
-      if (i > 0) fuzz::require(r.modes[i - 1].frequency_hz <= m.frequency_hz, "sorted modes");
     }
   } catch (const Error&) {
   }

@@ -5,12 +5,14 @@
 // output is finite and lies within the range of the inputs so far widened by the filter's
 // gain: with one shaper y − c = Σ A_i (q_i − c), so |y − c| ≤ Σ|A| · r (c the centre and r
 // the half-width of the input range); while switched shapers overlap, the telescoped sum of
-// streaming.cpp bounds it by (1 + 2 Σ_s Σ|A_s|) · r. step() never fails for the right sizes.
+// streaming.cpp bounds it by (1 + 2 Σ_s Σ|A_s|) · r; both up to rounding, a few ulps of the
+// positions' magnitude. step() never fails for the right sizes.
 
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <vector>
 
 #include "fuzz_support.hpp"
@@ -35,8 +37,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const double rate = 50.0 * static_cast<double>(1 + in.below(20));
   auto next_shaper = [&]() {
     DesignRequest r;
-    r.kind = kAllShaperKinds[in.below(8)];  // every kind but si (slow to design per input)
-    r.modes = {{in.number(1.0, 0.2 * rate), in.number(0.0, 0.3)}};
+    // Every kind but si; the EI family at 50 samples per period or more, where it is not
+    // redesigned as SI on the grid: an LP per input would make this target a design fuzzer
+    // (fuzz_design is one) at a hundredth of the speed.
+    r.kind = kAllShaperKinds[in.below(8)];
+    const bool ei =
+        r.kind == ShaperKind::ei || r.kind == ShaperKind::ei2 || r.kind == ShaperKind::ei3;
+    r.modes = {{in.number(1.0, ei ? rate / 50 : 0.2 * rate), in.number(0.0, 0.3)}};
     r.sample_rate_hz = rate;
     return design(r);
   };
@@ -93,8 +100,16 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       for (std::size_t j = 0; j < joints; ++j) {
         fuzz::require(std::isfinite(y[j]), "finite input gives finite output");
         const double c = 0.5 * lo[j] + 0.5 * hi[j], r = 0.5 * hi[j] - 0.5 * lo[j];
-        fuzz::require(std::abs(y[j] - c) <= bound * r * (1 + 1e-9) + 1e-300,
-                      "output within the input range times the filter's gain");
+        // Rounding: the filter sums up to max_impulses products of differences, each exact to
+        // a few ulps of the positions' magnitude (c and r are rounded as well).
+        const double rounding = 1e-13 * (std::abs(c) + r) * (1.0 + bound);
+        if (!(std::abs(y[j] - c) <= bound * r + rounding)) {
+          std::fprintf(stderr,
+                       "joint %zu of %zu: y %.17g, inputs in [%.17g, %.17g], gain %.17g, "
+                       "%zu switches\n",
+                       j, joints, y[j], lo[j], hi[j], bound, switches);
+          fuzz::fail("output within the input range times the filter's gain");
+        }
       }
     }
   } catch (const Error&) {
