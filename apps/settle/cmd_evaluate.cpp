@@ -195,6 +195,7 @@ void register_evaluate(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--smoothing-boxes", args->smoothing_boxes,
                   "Model commands: number of smoothing boxes, in [0, 4]")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--command-shaper", args->command_shapers,
                   "Model commands: also run the inversion on a plan shaped by this shaper "
@@ -206,8 +207,21 @@ void register_evaluate(CLI::App& app) {
                   "Robustness: a physics model's joint stiffnesses x (1 + this), in (-0.5, 0.5]")
       ->capture_default_str();
   add_format_option(*cmd, args->format);
-  cmd->callback([args] {
+  cmd->callback([args, cmd] {
     const PoseModelFile file = read_pose_model(args->model);
+    // The model commands run for a physics model only: their options would be ignored.
+    if (file.model->kind() != "physics") {
+      for (const char* o : {"--servo-bandwidth-hz", "--smoothing", "--smoothing-boxes",
+                            "--command-shaper", "--stiffness-error"}) {
+        if (cmd->count(o) > 0) {
+          throw InvalidArgument(std::string(o) +
+                                " applies to the model commands and joint "
+                                "stiffnesses of a physics model; " +
+                                args->model + " is a " + std::string(file.model->kind()) +
+                                " model");
+        }
+      }
+    }
     EvaluationOptions o;
     o.poses = args->poses;
     o.seed = args->seed;

@@ -182,7 +182,7 @@ void register_fit(CLI::App& app) {
                 "quadratic: the paper's form (f and zeta fitted directly); the transform options "
                 "override it");
   add_format_option(*cmd, args->format);
-  cmd->callback([args] {
+  cmd->callback([args, cmd] {
     const bool physics = args->model == "physics";
     if (args->model != "quadratic" && !physics) {
       throw InvalidArgument("--model '" + args->model +
@@ -200,6 +200,12 @@ void register_fit(CLI::App& app) {
     }
     if (!physics && !args->robot.empty()) {
       throw InvalidArgument("--robot applies to --model physics only");
+    }
+    if (!physics && cmd->count("--threads") > 0) {
+      throw InvalidArgument("--threads applies to --model physics only");
+    }
+    if (args->folds == 0 && cmd->count("--seed") > 0) {
+      throw InvalidArgument("--seed shuffles the cross-validation, which --folds 0 skips");
     }
     if (args->folds == 1) {
       throw InvalidArgument("--folds 1: cross-validation needs at least 2 folds (0 skips it)");

@@ -142,10 +142,13 @@ void register_identify(CLI::App& app) {
   cmd->add_option("--joint", args->joints,
                   "Joint command column [rad], repeated: identify the decay after each stop");
   cmd->add_option("--stop", args->stop, "With --joint: which stop to report, from 0")
-      ->check(non_negative_count())
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(non_negative_count());
   add_format_option(*cmd, args->format);
   cmd->callback([args, cmd] {
+    // Options that would otherwise be ignored.
+    if (cmd->count("--stop") > 0 && args->joints.empty())
+      throw InvalidArgument("--stop picks a stop of the --joint commands; give --joint");
     IdentifyOptions options;
     options.method = parse_identify_method(args->method);
     options.modes = args->modes;
@@ -157,22 +160,17 @@ void register_identify(CLI::App& app) {
     options.validate();
     if (!args->time.empty() && args->sample_rate_hz)
       throw InvalidArgument("give either --time or --sample-rate-hz, not both");
-    if (args->joints.empty() && cmd->count("--stop") > 0)
-      throw InvalidArgument("--stop selects a stop of the --joint commands; give --joint too");
-    if (args->sample_rate_hz &&
-        !(*args->sample_rate_hz > 0.0 && std::isfinite(*args->sample_rate_hz)))
+    if (args->sample_rate_hz && !(*args->sample_rate_hz > 0.0 && *args->sample_rate_hz <= 1e9))
       throw InvalidArgument("--sample-rate-hz " + format_number(*args->sample_rate_hz) +
-                            " must be finite and > 0");
+                            " must be in (0, 1e9] Hz");
 
     const CsvTable table = read_csv(args->file);
     const bool uniform = args->sample_rate_hz.has_value();
     const std::string time_name = args->time.empty() ? "time_s" : args->time;
-    if (uniform &&
-        std::find(table.columns.begin(), table.columns.end(), time_name) != table.columns.end())
-      throw InvalidArgument("--sample-rate-hz is for a file without a time column, but " +
-                            table.source + " has '" + time_name +
-                            "': leave out --sample-rate-hz (or name the time column with --time "
-                            "and no rate)");
+    if (uniform && table.has(time_name))
+      throw InvalidArgument(table.source + " has a " + time_name +
+                            " column: --sample-rate-hz is for a file without one; leave it out "
+                            "(or name the time column with --time and no rate)");
     std::vector<double> time;
     if (uniform) {
       for (std::size_t i = 0; i < table.rows(); ++i)

@@ -1,6 +1,7 @@
 // settle shape: input-shape a joint trajectory CSV.
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -30,17 +31,54 @@ struct ShapeArgs {
   std::string method = "shaper";
   std::optional<double> servo_bandwidth_hz;
   double smoothing_s = 0.01;
+  bool allow_extrapolation = false;
 };
 
+// shape --model refuses a prediction whose 1-std spread exceeds this fraction of its frequency
+// (far outside the calibration, where the model's widened std says it no longer knows), or a
+// clamped one, unless --allow-extrapolation (docs/trajectories.md).
+constexpr double kMaxRelativeStd = 0.25;
+
+void check_prediction(const ModePrediction& p, std::size_t segment, bool allow) {
+  if (allow) return;
+  if (p.clamped || !(p.frequency_std_hz <= kMaxRelativeStd * p.frequency_hz)) {
+    char line[320];
+    std::snprintf(line, sizeof line,
+                  "shape --model: move %zu ends where the model predicts %.4g Hz +- %.4g Hz "
+                  "(1 std)%s, a spread above %.0f %% of the frequency: the pose is too far "
+                  "outside the calibration to shape for; calibrate there, or pass "
+                  "--allow-extrapolation",
+                  segment, p.frequency_hz, p.frequency_std_hz,
+                  p.clamped ? ", clamped to the training range" : "", 100 * kMaxRelativeStd);
+    throw InvalidArgument(line);
+  }
+}
+
 // settle shape --method model: the setpoints from the inversion of the physics model.
-void shape_with_model(const ShapeArgs& a) {
+void shape_with_model(const ShapeArgs& a, const CLI::App& cmd) {
   if (a.model.empty()) throw InvalidArgument("shape --method model needs --model PHYSICS.json");
   if (!a.payload_kg) throw InvalidArgument("shape --method model needs --payload-kg");
-  if (a.shaper.frequency_hz || !a.shaper.modes.empty()) {
+  if (a.shaper.frequency_hz || !a.shaper.modes.empty() || cmd.count("--damping") > 0 ||
+      !a.shaper.band_hz.empty()) {
     throw InvalidArgument(
-        "shape --method model predicts the modes itself; drop --frequency-hz/--mode");
+        "shape --method model predicts the modes itself; drop "
+        "--frequency-hz/--mode/--damping/--band-hz");
   }
   if (a.centre_delay) throw InvalidArgument("--centre-delay has no meaning with --method model");
+  if (a.allow_extrapolation) {
+    throw InvalidArgument(
+        "--allow-extrapolation applies to --method shaper; --method model refuses every pose "
+        "and payload outside the model's calibrated range");
+  }
+  if (a.shaper.shaper.empty() && a.shaper.vtol) {
+    throw InvalidArgument(
+        "--vtol sets the tolerance of the --shaper put on top of the model "
+        "command; give --shaper (ei, ei2, ei3 or si) or drop it");
+  }
+  if (!std::isfinite(*a.payload_kg) || *a.payload_kg < 0.0) {
+    throw InvalidArgument("--payload-kg " + format_number(*a.payload_kg) +
+                          " must be a finite mass >= 0 [kg]");
+  }
   const PoseModelFile file = read_pose_model(a.model);
   const auto* physics = dynamic_cast<const PhysicsPoseModel*>(file.model.get());
   if (physics == nullptr) {
@@ -133,7 +171,7 @@ void shape_with_model(const ShapeArgs& a) {
 // end pose, the pose whose vibration the shaper has to cancel.
 std::vector<SegmentShaper> model_segments(const JointTrajectory& input, const PoseModel& model,
                                           double payload_kg, ShaperOptions options,
-                                          std::string& log) {
+                                          std::string& log, bool allow_extrapolation) {
   if (input.joints() != kPoseJointCount) {
     throw InvalidArgument("shape --model: the trajectory has " + std::to_string(input.joints()) +
                           " joints; the pose model needs 6");
@@ -160,6 +198,7 @@ std::vector<SegmentShaper> model_segments(const JointTrajectory& input, const Po
     JointPose pose{};
     for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = grid.positions_rad[j][ends[k]];
     const ModePrediction p = model.predict(pose, payload_kg);
+    check_prediction(p, k + 1, allow_extrapolation);
     options.frequency_hz = p.frequency_hz;
     options.damping = format_number(p.damping_ratio);
     if (options.shaper == "si") {
@@ -257,16 +296,22 @@ void register_shape(CLI::App& app) {
   cmd->add_option("--smoothing-s", a->smoothing_s,
                   "--method model: smoothing box of the reference [s]")
       ->capture_default_str();
-  cmd->callback([a] {
-    if (a->method == "model") return shape_with_model(*a);
-    if (a->servo_bandwidth_hz || a->smoothing_s != 0.01) {
+  cmd->add_flag("--allow-extrapolation", a->allow_extrapolation,
+                "With --model: shape even where the prediction's 1-std spread exceeds 25 % of "
+                "its frequency (far outside the calibration) or was clamped");
+  cmd->callback([a, cmd] {
+    if (a->method == "model") return shape_with_model(*a, *cmd);
+    if (a->servo_bandwidth_hz || cmd->count("--smoothing-s") > 0) {
       throw InvalidArgument(
           "--servo-bandwidth-hz and --smoothing-s are only used with --method model");
     }
     if (!a->model.empty()) {
       if (!a->payload_kg) throw InvalidArgument("shape --model needs --payload-kg");
-      if (a->shaper.frequency_hz || !a->shaper.modes.empty()) {
-        throw InvalidArgument("shape --model designs the modes itself; drop --frequency-hz/--mode");
+      if (a->shaper.frequency_hz || !a->shaper.modes.empty() || cmd->count("--damping") > 0 ||
+          !a->shaper.band_hz.empty()) {
+        throw InvalidArgument(
+            "shape --model designs for the predicted modes itself; drop "
+            "--frequency-hz/--mode/--damping/--band-hz");
       }
       ShaperOptions options = a->shaper;
       if (options.shaper.empty()) options.shaper = "zvd";
@@ -274,7 +319,7 @@ void register_shape(CLI::App& app) {
       const JointTrajectory input = read_trajectory_csv(a->input);
       std::string log;
       const std::vector<SegmentShaper> segments =
-          model_segments(input, *file.model, *a->payload_kg, options, log);
+          model_segments(input, *file.model, *a->payload_kg, options, log, a->allow_extrapolation);
       ShapeOptions shape_options;
       shape_options.sample_rate_hz = options.sample_rate_hz;
       shape_options.centre_delay = a->centre_delay;
@@ -284,6 +329,8 @@ void register_shape(CLI::App& app) {
       return;
     }
     if (a->payload_kg) throw InvalidArgument("--payload-kg is only used with --model");
+    if (a->allow_extrapolation)
+      throw InvalidArgument("--allow-extrapolation is only used with --model");
     if (a->shaper.shaper.empty()) {
       throw InvalidArgument(
           "shape needs --shaper NAME and the mode to shape (--frequency-hz F --damping Z, or "
