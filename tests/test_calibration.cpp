@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <numbers>
 #include <random>
 #include <set>
@@ -155,34 +156,52 @@ TEST(Calibration, LogPathEqualsTwinPath) {
   EXPECT_EQ(twin.samples.size(), 2u);
 }
 
-// A synthetic log: two stops; after the first a 10 Hz decay (ζ 0.02), after the second
-// nothing moves. The first is identified at the synthetic truth; the second is kept, failed.
-TEST(Calibration, FailedStopIsReportedNotDropped) {
-  const double rate = 1000.0, f = 10.0, zeta = 0.02, w = 2 * std::numbers::pi * f;
-  std::vector<std::string> columns{"time_s", "q1", "q2",    "q3",    "q4",
-                                   "q5",     "q6", "acc_x", "acc_y", "acc_z"};
+// A synthetic log at `rate` of `samples` rows: a 0.2 s move of axis 2 to 0.1 rad, a rest to
+// 1.2 s, a move back and a rest to the end; during the first rest acc_x, acc_y carry
+// `rest_acc(t)` (in the direction 0.6, 0.8), all three axes noise of 1e-3 (acc_z about 9.8).
+CsvTable two_stop_log(double rate, int samples, const std::function<double(double)>& rest_acc) {
+  const std::vector<std::string> columns{"time_s", "q1", "q2",    "q3",    "q4",
+                                         "q5",     "q6", "acc_x", "acc_y", "acc_z"};
   std::vector<std::vector<double>> data(columns.size());
   std::mt19937_64 rng(test::seed());
   std::normal_distribution<double> noise(0.0, 1e-3);
-  for (int i = 0; i < 2600; ++i) {
+  for (int i = 0; i < samples; ++i) {
     const double t = i / rate;
     double q2 = 0.0, a = 0.0;
     if (t < 0.2) {
       q2 = 0.1 * t / 0.2;
     } else if (t < 1.2) {
       q2 = 0.1;
-      const double tau = t - 0.2;
-      a = std::exp(-zeta * w * tau) * std::cos(w * std::sqrt(1 - zeta * zeta) * tau);
+      a = rest_acc(t);
     } else if (t < 1.4) {
       q2 = 0.1 - 0.1 * (t - 1.2) / 0.2;
     }
-    const double row[] = {t, 0, q2, 0, 0, 0, 0, 0.6 * a + noise(rng), 0.8 * a + noise(rng), 9.8};
+    const double row[] = {
+        t, 0, q2, 0, 0, 0, 0, 0.6 * a + noise(rng), 0.8 * a + noise(rng), 9.8 + noise(rng)};
     for (std::size_t c = 0; c < columns.size(); ++c) data[c].push_back(row[c]);
   }
+  return parse_csv(format_csv(columns, data), "s");
+}
+
+// The decay after a stop at 0.2 s.
+std::function<double(double)> decay(double f, double zeta) {
+  return [f, zeta](double t) {
+    const double w = 2 * std::numbers::pi * f, tau = t - 0.2;
+    return std::exp(-zeta * w * tau) * std::cos(w * std::sqrt(1 - zeta * zeta) * tau);
+  };
+}
+
+// Two stops; after the first a 10 Hz decay (ζ 0.02), after the second nothing moves. The
+// first is identified at the synthetic truth; the second is kept, failed.
+TEST(Calibration, FailedStopIsReportedNotDropped) {
+  const double f = 10.0, zeta = 0.02;
+  CsvTable log = two_stop_log(1000.0, 2600, decay(f, zeta));
   // The second stop's acc_z is exactly constant and x, y are pure noise: no decaying mode.
-  for (std::size_t i = 1400; i < data[0].size(); ++i) data[7][i] = data[8][i] = 0.0;
-  const CalibrationReport r =
-      calibration_report_from_log(parse_csv(format_csv(columns, data), "s"), 4.0);
+  for (std::size_t i = 1400; i < log.rows(); ++i) {
+    log.data[log.index_of("acc_x")][i] = log.data[log.index_of("acc_y")][i] = 0.0;
+    log.data[log.index_of("acc_z")][i] = 9.8;
+  }
+  const CalibrationReport r = calibration_report_from_log(log, 4.0);
   ASSERT_EQ(r.dataset.samples.size(), 2u);
   EXPECT_EQ(r.dataset.samples[0].status, SampleStatus::identified) << r.reasons[0];
   EXPECT_NEAR(r.dataset.samples[0].frequency_hz, f, 0.01);
@@ -192,6 +211,33 @@ TEST(Calibration, FailedStopIsReportedNotDropped) {
   EXPECT_FALSE(r.reasons[1].empty());
   EXPECT_EQ(r.dataset.failed_count(), 1u);
   ASSERT_EQ(r.failure_counts().size(), 1u);
+}
+
+// A rest the arm does not keep: 0.25 s after the stop something moves it again (a stick-slip
+// of the drives' friction), and what rings after that is not the stop's decay. The free decay
+// identify finds covers a quarter of the rest, and the stop fails as disturbed-rest rather
+// than giving the modes of a short stretch; the same record without the motion is identified.
+TEST(Calibration, StopWhoseRestIsDisturbedFails) {
+  const double f = 40.0;
+  for (const bool disturbed : {false, true}) {
+    const auto ring = decay(f, 0.02);
+    const CalibrationReport r = calibration_report_from_log(
+        two_stop_log(2000.0, 3000,
+                     [&](double t) {
+                       const bool slip = disturbed && t >= 0.45 && t < 0.55;
+                       return ring(t) +
+                              (slip ? 3.0 * std::sin(std::numbers::pi * (t - 0.45) / 0.1) : 0.0);
+                     }),
+        4.0);
+    ASSERT_GE(r.dataset.samples.size(), 1u);
+    if (disturbed) {
+      EXPECT_EQ(r.dataset.samples[0].status, SampleStatus::failed);
+      EXPECT_EQ(r.reasons[0].rfind("disturbed-rest: ", 0), 0u) << r.reasons[0];
+    } else {
+      EXPECT_EQ(r.dataset.samples[0].status, SampleStatus::identified) << r.reasons[0];
+      EXPECT_NEAR(r.dataset.samples[0].frequency_hz, f, 0.05);
+    }
+  }
 }
 
 TEST(Calibration, BadInput) {

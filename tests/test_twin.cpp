@@ -11,49 +11,16 @@
 #include <cmath>
 #include <complex>
 #include <cstdlib>
+#include <filesystem>
 #include <new>
 #include <numbers>
 
+#include "counting_allocator.hpp"
 #include "settle/error.hpp"
 #include "settle/identify.hpp"
+#include "settle/io.hpp"
 #include "settle/twin.hpp"
 #include "test_support.hpp"
-
-// ---- a counting operator new: proves that Twin::step allocates nothing -----------------------
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-void* counted_malloc(std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  return std::malloc(n == 0 ? 1 : n);
-}
-// Out of line so the compiler does not pair the replaced operator new with free().
-[[gnu::noinline]] void counted_free(void* p) noexcept {
-  std::free(p);
-}
-}  // namespace
-
-void* operator new(std::size_t n) {
-  if (void* p = counted_malloc(n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  if (void* p = counted_malloc(n)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  counted_free(p);
-}
-void operator delete[](void* p) noexcept {
-  counted_free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  counted_free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  counted_free(p);
-}
 
 using namespace settle;
 
@@ -221,6 +188,50 @@ TEST(TwinIdentified, Cr16MoveReproducesTheModalAnalysis) {
   RecordProperty("identify_zeta", std::to_string(m.damping_ratio));
   EXPECT_NEAR(m.frequency_hz, truth.modes[0].frequency_hz, 0.02 * truth.modes[0].frequency_hz);
   EXPECT_NEAR(m.damping_ratio, z, 0.25 * z) << m.to_string();
+}
+
+// A cycloidal 0.8 s move of the CR16 with 8 kg, recorded at 3 kHz, identified as `settle
+// identify` sees a bare record: no start given, the move's acceleration 30 times the residual
+// vibration. The decay's start must be found after the move, and the first mode's damping is
+// then the modal one (docs/identification.md: a window starting inside the move read
+// ζ 0.0036–0.0049 against 0.0113), for the harmonic-drive twin and the linear-joint one.
+TEST(TwinIdentified, CycloidalStopWithoutAStartGivesTheModalDamping) {
+  const std::vector<double> from = deg({0, 10, 20, 0, 10, 0}), to = deg({25, 45, 40, 20, 30, 15});
+  JointCommand cmd;
+  cmd.position_rad.assign(6, {});
+  for (int i = 0; i <= 800; ++i) {
+    const double t = i / 1000.0,
+                 s = t / 0.8 - std::sin(2 * std::numbers::pi * t / 0.8) / (2 * std::numbers::pi);
+    cmd.time_s.push_back(t);
+    for (std::size_t j = 0; j < 6; ++j)
+      cmd.position_rad[j].push_back(from[j] + s * (to[j] - from[j]));
+  }
+  for (const char* name : {"cr16", "cr16-linear"}) {
+    // Without the drives' friction and hysteresis, whose energy loss the modal damping does not
+    // hold.
+    const RobotDescription d = without_drive_effects(read_robot_description(name));
+    const Robot robot(d, default_payload(d, 8));
+    TwinConfig config;
+    config.seed = test::seed();
+    config.accelerometer.sample_rate_hz = 3000;
+    const SimulationLog log = simulate(robot, config, cmd, 2.0);
+    const ModalAnalysis truth = robot.modes(to);
+    const std::vector<std::vector<double>> axes(log.acc_mps2.begin(), log.acc_mps2.end());
+    const IdentifyResult r = identify_principal(log.time_s, axes);
+    ASSERT_TRUE(r.ok()) << name << ": " << r.message;
+    EXPECT_GE(r.segment.start_s, 0.8) << name;  // after the move
+    EXPECT_LT(r.segment.start_s, 0.9) << name;  // but not long after
+    const IdentifiedMode* m = nullptr;
+    for (const IdentifiedMode& c : r.modes)
+      if (!m || std::abs(c.frequency_hz - truth.modes[0].frequency_hz) <
+                    std::abs(m->frequency_hz - truth.modes[0].frequency_hz))
+        m = &c;
+    ASSERT_NE(m, nullptr) << name;
+    EXPECT_NEAR(m->frequency_hz, truth.modes[0].frequency_hz, 0.005 * truth.modes[0].frequency_hz)
+        << name;
+    EXPECT_NEAR(m->damping_ratio, truth.modes[0].damping_ratio, 0.1 * truth.modes[0].damping_ratio)
+        << name << ": " << m->to_string();
+  }
 }
 
 TEST(TwinIdentified, DriveEffectsStiffenTheStopAsTheModalAnalysisSays) {
@@ -511,32 +522,68 @@ void* mujoco_counted_malloc(std::size_t n) {
 }
 }  // namespace
 
+// Every path of step() allocates nothing: in-limit setpoints, clamped ones, rejected ones
+// (wrong size, non-finite) and, once the state has diverged, the refusal to advance.
 TEST(TwinRealTime, StepAllocatesNothing) {
+  test::start_counting_allocations();
+  const long made = test::allocate_one_of_each();
+  ASSERT_EQ(test::stop_counting_allocations(), made) << "the allocation counter misses some";
+
   const Robot robot = load_robot("cr16", 16);
   Twin twin(robot, TwinConfig{}, deg({0, 0, 90, 0, 90, 0}));
   std::vector<double> setpoint = deg({0, 0, 90, 0, 90, 0});
+  const std::vector<double> beyond = deg({0, 0, 170, 0, 90, 0}), short_one(5, 0.0);
+  std::vector<double> not_finite = setpoint;
+  not_finite[2] = std::nan("");
   auto* const previous = mju_user_malloc;
   mju_user_malloc = mujoco_counted_malloc;
-  g_allocations = 0;
   g_mujoco_allocations = 0;
-  g_counting = true;
+  int seen[4] = {};
   double sink = 0;
+  test::start_counting_allocations();
   for (int k = 0; k < 200; ++k) {
     setpoint[1] = 0.1 * std::sin(0.01 * k);
-    sink += static_cast<double>(twin.step(setpoint));
-    sink += twin.sample_acc_mps2()[0] + twin.energy_j();
+    const std::span<const double> command = k % 10 == 3   ? std::span<const double>(beyond)
+                                            : k % 10 == 5 ? std::span<const double>(short_one)
+                                            : k % 10 == 7 ? std::span<const double>(not_finite)
+                                                          : std::span<const double>(setpoint);
+    const StepStatus status = twin.step(command);
+    ++seen[static_cast<int>(status)];
+    sink += twin.sample_acc_mps2()[0] + twin.energy_j() + twin.time_s();
   }
-  g_counting = false;
+  EXPECT_EQ(test::stop_counting_allocations(), 0);
   mju_user_malloc = previous;
-  EXPECT_EQ(g_allocations.load(), 0);
   EXPECT_EQ(g_mujoco_allocations.load(), 0);
   EXPECT_TRUE(std::isfinite(sink));
-  // The counter works: a vector allocates.
-  g_counting = true;
-  std::vector<double>* v = new std::vector<double>(10);
-  g_counting = false;
-  delete v;
-  EXPECT_GE(g_allocations.load(), 1);
+  EXPECT_EQ(seen[static_cast<int>(StepStatus::ok)], 140);
+  EXPECT_EQ(seen[static_cast<int>(StepStatus::clamped)], 20);
+  EXPECT_EQ(seen[static_cast<int>(StepStatus::rejected)], 40);
+
+  // Diverging takes a rig whose motor may go anywhere (range ±1e300 rad): a setpoint of 1e300
+  // rad overflows the spring torque. The step that diverges and every one after it.
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("settle_twin_diverge_" + std::to_string(test::seed()));
+  std::filesystem::create_directories(dir);
+  std::string xml = read_text_file(data_dir() / "robots" / "rig.xml");
+  const std::string range = "range=\"-3.141592653589793 3.141592653589793\"";
+  ASSERT_NE(xml.find(range), std::string::npos);
+  xml.replace(xml.find(range), range.size(), "range=\"-1e300 1e300\"");
+  write_file_atomic(dir / "rig.xml", xml);
+  std::filesystem::copy_file(data_dir() / "robots" / "rig.json", dir / "rig.json",
+                             std::filesystem::copy_options::overwrite_existing);
+  const Robot loose(read_robot_description((dir / "rig.json").string()), Payload{});
+  Twin runaway(loose, TwinConfig{}, std::vector<double>{0.0});
+  const std::vector<double> far{1e300};
+  mju_user_malloc = mujoco_counted_malloc;
+  g_mujoco_allocations = 0;
+  int diverged = 0;
+  test::start_counting_allocations();
+  for (int k = 0; k < 20; ++k) diverged += runaway.step(far) == StepStatus::diverged;
+  EXPECT_EQ(test::stop_counting_allocations(), 0);
+  mju_user_malloc = previous;
+  EXPECT_EQ(g_mujoco_allocations.load(), 0);
+  EXPECT_EQ(diverged, 20);
+  std::filesystem::remove_all(dir);
 }
 
 // ---- simulate() and bad input ------------------------------------------------------------------

@@ -163,8 +163,11 @@ void register_evaluate(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--model", args->model, "Pose model file (settle fit -o MODEL.json)")->required();
   cmd->add_option("--poses", args->poses, "Number of random moves, in [1, 100000]")
+      ->check(non_negative_count())
       ->capture_default_str();
-  cmd->add_option("--seed", args->seed, "Seed of poses, payloads and noise")->capture_default_str();
+  cmd->add_option("--seed", args->seed, "Seed of poses, payloads and noise")
+      ->check(non_negative_count())
+      ->capture_default_str();
   cmd->add_option("--command-rate-hz", args->command_rate_hz,
                   "Controller setpoint rate [Hz]; the shapers are designed on its grid")
       ->capture_default_str();
@@ -178,9 +181,11 @@ void register_evaluate(CLI::App& app) {
                   "Accelerometer sample rate of the twin [Hz], in [200, 1e6]")
       ->capture_default_str();
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--modes", args->modes,
                   "Modes the shapers cancel, in [1, 4] (a quadratic model predicts one)")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--servo-bandwidth-hz", args->servo_bandwidth_hz,
                   "Model commands: the controller's servo bandwidth to invert [Hz] (0: none; "
@@ -190,6 +195,7 @@ void register_evaluate(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--smoothing-boxes", args->smoothing_boxes,
                   "Model commands: number of smoothing boxes, in [0, 4]")
+      ->check(non_negative_count())
       ->capture_default_str();
   cmd->add_option("--command-shaper", args->command_shapers,
                   "Model commands: also run the inversion on a plan shaped by this shaper "
@@ -201,8 +207,21 @@ void register_evaluate(CLI::App& app) {
                   "Robustness: a physics model's joint stiffnesses x (1 + this), in (-0.5, 0.5]")
       ->capture_default_str();
   add_format_option(*cmd, args->format);
-  cmd->callback([args] {
+  cmd->callback([args, cmd] {
     const PoseModelFile file = read_pose_model(args->model);
+    // The model commands run for a physics model only: their options would be ignored.
+    if (file.model->kind() != "physics") {
+      for (const char* o : {"--servo-bandwidth-hz", "--smoothing", "--smoothing-boxes",
+                            "--command-shaper", "--stiffness-error"}) {
+        if (cmd->count(o) > 0) {
+          throw InvalidArgument(std::string(o) +
+                                " applies to the model commands and joint "
+                                "stiffnesses of a physics model; " +
+                                args->model + " is a " + std::string(file.model->kind()) +
+                                " model");
+        }
+      }
+    }
     EvaluationOptions o;
     o.poses = args->poses;
     o.seed = args->seed;
