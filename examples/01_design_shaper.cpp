@@ -6,7 +6,8 @@
 #include "settle/robustness.hpp"
 
 int main() {
-  // The rig's measured mode: 17.872 rad/s (the paper's "Hz" is a slip, NOTES §1), ζ = 0.0089.
+  // The rig's measured mode: 17.872 rad/s (the paper's "Hz" is a slip: its eq. 33 holds only for
+  // rad/s), ζ = 0.0089.
   const settle::Mode rig = settle::mode_from_omega(17.872, 0.0089);
   std::printf("%-6s %10s %12s %12s\n", "shaper", "delay [s]", "V at +10 %", "width(5 %)");
   for (const settle::Shaper& s :

@@ -145,7 +145,8 @@ struct Problem {
   }
 };
 
-// Undamped closed forms (NOTES §2) with the frequencies of their zeros and humps.
+// Undamped closed forms (Singhose, Seering & Singer 1994, 1997) with the frequencies of their zeros
+// and humps.
 struct Seed {
   std::vector<double> amplitudes, times, zeros, hump_freqs;
 };

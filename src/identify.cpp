@@ -157,7 +157,9 @@ std::vector<std::size_t> clipped_samples(std::span<const double> x, double senso
       if (std::abs(x[i]) >= sensor_range * (1.0 - 1e-9)) out.push_back(i);
     return out;
   }
-  const auto [lo, hi] = std::minmax_element(x.begin(), x.end());
+  // Plain iterators, not a structured binding: clang 14 cannot capture one in the lambdas below.
+  const auto extremes = std::minmax_element(x.begin(), x.end());
+  const auto lo = extremes.first, hi = extremes.second;
   if (*lo == *hi) return out;
   const double mid = sampled_median(x);
   const double steep = 0.05 * std::max(*hi - mid, mid - *lo);

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The command-line contract of DESIGN.md, run against the real executable: exit codes, JSON
+# settle's command-line contract, run against the real executable: exit codes, JSON
 # field names, error messages. Usage: cli_contract.sh path/to/settle
 source "$(dirname "$0")/cli_lib.sh" "$1"
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The contract of `settle identify` (DESIGN.md), run against the real executable on records
+# The contract of `settle identify` (docs/identification.md), run against the real executable on records
 # generated here: JSON fields, exit codes 0/2/3/4, error messages naming line and column.
 # Usage: cli_identify.sh path/to/settle
 source "$(dirname "$0")/cli_lib.sh" "$1"

@@ -3,12 +3,12 @@
 // by tests/test_pose_model.cpp and bench/pose_model_study.cpp.
 //
 // The arm is CR16-like in its vertical plane: joints 2, 3, 4 parallel and horizontal (link
-// lengths 0.512 m and 0.363 m, NOTES §5), joint 5 turning the flange offset out of that plane,
-// link masses of NOTES §5 scaled by 1.9 towards the quoted 40 kg. Each elastic joint j sees the
-// inertia I_j(q, m) of everything outboard of it, and the first mode follows Dunkerley's
+// lengths 0.512 m and 0.363 m, from the CR16 URDF), joint 5 turning the flange offset out of that
+// plane, link masses of the CR16 URDF scaled by 1.9 towards the quoted 40 kg. Each elastic joint j
+// sees the inertia I_j(q, m) of everything outboard of it, and the first mode follows Dunkerley's
 // formula 1/ω² = Σ_j I_j / k_j (a lower bound of the fundamental of a chain of springs). The
 // joint stiffness depends on the gravity torque like a harmonic drive's (stiffer under load,
-// NOTES §5): k_j = k0_j (1 + 0.3 tanh(|τ_j| / τ_ref_j)). Damping is stiffness-proportional
+// docs/twin.md): k_j = k0_j (1 + 0.3 tanh(|τ_j| / τ_ref_j)). Damping is stiffness-proportional
 // plus a constant part: ζ = 0.004 + 1e-4 s · ω. So 1/f² is nearly linear in the payload but
 // not exactly (the torque-dependent stiffness), and trigonometric in the angles.
 

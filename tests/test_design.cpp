@@ -49,7 +49,8 @@ std::vector<double> hump_heights(const Shaper& s, const Mode& m, double limit) {
 
 }  // namespace
 
-// The paper's eq. 33 single-joint shapers; ω_n = 17.872 rad/s (not Hz, NOTES §1), ζ = 0.0089.
+// The paper's eq. 33 single-joint shapers; ω_n = 17.872 rad/s (not Hz: the paper's eq. 33 holds
+// only for rad/s), ζ = 0.0089.
 TEST(Design, PaperSingleJointShapers) {
   const Mode rig = mode_from_omega(17.872, 0.0089);
   const Shaper s_zv = zv(rig);
@@ -132,7 +133,7 @@ TEST(Design, EiFamilyHumpsEqualTolerance) {
 }
 
 // The published curve fit (Singhose 1997) overshoots as damping grows; the exact solve does
-// not (NOTES §2: hump 5.07 % at ζ = 0.1, V = 5 %).
+// not (Singhose et al. 1994/1997: hump 5.07 % at ζ = 0.1, V = 5 %).
 TEST(Design, PublishedEiFitOvershootsWhereExactDoesNot) {
   const Mode m{5.0, 0.1};
   const auto fit = hump_heights(ei_curve_fit(m, 0.05), m, 0.075);

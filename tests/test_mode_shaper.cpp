@@ -14,7 +14,7 @@ TEST(Mode, DerivedQuantities) {
   EXPECT_DOUBLE_EQ(m.damped_omega_rad_s(), 4.0 * std::numbers::pi * std::sqrt(0.99));
   EXPECT_DOUBLE_EQ(m.damped_period_s(), 1.0 / (2.0 * std::sqrt(0.99)));
   EXPECT_EQ(m.to_string(), "Mode{2, 0.1}");
-  // The paper's single-joint rig: 17.872 rad/s (NOTES §1), not Hz.
+  // The paper's single-joint rig: 17.872 rad/s (its eq. 33 holds only for rad/s), not Hz.
   EXPECT_NEAR(mode_from_omega(17.872, 0.0089).frequency_hz, 2.84441, 1e-5);
 }
 

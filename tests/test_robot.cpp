@@ -1,5 +1,5 @@
 // settle::robot: descriptions, kinematics, mass matrix and modal analysis, checked against an
-// independent implementation of the CR16 chain written straight from NOTES §5 (URDF joint
+// independent implementation of the CR16 chain written straight from the CR16 URDF (URDF joint
 // origins, masses, centres of mass and inertias), against the paper's measured rig mode, and
 // against the robot's own equilibrium conditions.
 
@@ -26,7 +26,7 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 
 using settle::test::deg;
 
-// ---- An independent CR16 chain (NOTES §5), Eigen only --------------------------------------
+// ---- An independent CR16 chain (the URDF), Eigen only ----------------------------------------
 
 struct UrdfLink {
   Eigen::Vector3d xyz, rpy;
@@ -379,7 +379,7 @@ TEST(RobotDescription, DataDirectoryCanBeOverridden) {
 TEST(RobotKinematics, FlangePoseMatchesTheUrdfChain) {
   const Robot r = load_robot("cr16", 0);
   // At the zero pose the arm points straight up: flange at (0, -0.2994, 1.1765) m, z along +z
-  // (joint origins summed by hand from NOTES §5: 0.1765 + 0.512 + 0.363 + 0.125 in z;
+  // (joint origins summed by hand from the URDF: 0.1765 + 0.512 + 0.363 + 0.125 in z;
   // -0.191 - 0.1084 in y).
   const Pose zero = r.flange_pose(std::vector<double>(6, 0.0));
   EXPECT_NEAR(zero.position_m[0], 0.0, 1e-12);
@@ -548,7 +548,8 @@ TEST(RobotModes, DriveHysteresisAddsItsSmallAmplitudeSlope) {
 }
 
 TEST(RobotModes, RigReproducesThePapersMeasuredMode) {
-  // The paper's rig: ω_n = 17.872 rad/s, ζ = 0.0089 (NOTES §1: rad/s, not Hz).
+  // The paper's rig: ω_n = 17.872 rad/s, ζ = 0.0089 (rad/s, not Hz: the paper's eq. 33 holds only
+  // for that).
   const Robot rig = load_robot("rig", 0);
   const ModalAnalysis a = rig.modes(std::vector<double>{0.0});
   EXPECT_NEAR(a.modes[0].omega_rad_s(), 17.872, 0.005 * 17.872);

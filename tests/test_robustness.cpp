@@ -6,7 +6,7 @@
 
 using namespace settle;
 
-// Insensitivity widths I(5 %) at ζ = 0 (Singhose et al. 1994/1997; NOTES §2).
+// Insensitivity widths I(5 %) at ζ = 0 (Singhose et al. 1994/1997).
 TEST(Robustness, InsensitivityWidthsMatchLiterature) {
   const Mode m{4.0, 0.0};
   EXPECT_NEAR(insensitivity_band(zv(m), m, 0.05).width, 0.064, 0.003);
@@ -17,7 +17,7 @@ TEST(Robustness, InsensitivityWidthsMatchLiterature) {
   EXPECT_NEAR(insensitivity_band(ei3(m, 0.05), m, 0.05).width, 0.964, 0.003);
 }
 
-// NOTES §2: at ±10 % frequency error and ζ = 0.05, ZV ≈ 14 %, ZVD ≈ 2 %, EI ≤ 3 %.
+// Singhose et al. 1994/1997: at ±10 % frequency error and ζ = 0.05, ZV ≈ 14 %, ZVD ≈ 2 %, EI ≤ 3 %.
 TEST(Robustness, ResidualAtTenPercentError) {
   const Mode m{6.0, 0.05};
   for (double e : {-0.1, 0.1}) {

@@ -742,7 +742,7 @@ TEST(ShapePlant, ResidualAtAndOffTheDesignMode) {
 // superposed command never steps further between samples than the unshaped one; without a
 // stop they may overlap (their steps add, which can exceed the unshaped step when shapers are
 // longer than the braking), but nothing jumps. It always ends exactly. The usual gather form,
-// switched at the same instants, jumps (NOTES §3).
+// switched at the same instants, jumps.
 TEST(ShapeSegments, SwitchingNeverJumpsAndEndsExactly) {
   std::mt19937_64 rng(test::seed());
   std::uniform_real_distribution<double> pos(-60.0, 60.0), f(4.0, 12.0), z(0.0, 0.1),

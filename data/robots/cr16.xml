@@ -1,6 +1,6 @@
 <!--
   CR16-class six-axis arm, written for settle from the public inertial figures of the Dobot
-  CR16 URDF (Dobot-Arm ROS2 V4 description, cr16_robot.urdf) as collected in NOTES §5:
+  CR16 URDF (Dobot-Arm ROS2 V4 description, cr16_robot.urdf):
   joint origins (parent->child xyz [m], URDF rpy [rad] = fixed-axis X, Y, Z = eulerseq "XYZ"),
   link masses [kg], centres of mass [m] and principal inertias [kg m^2] in the link frames.
   Every joint is a hinge about its local z axis.

@@ -12,7 +12,8 @@ Model (pseudo-rigid-body discretisation of an Euler-Bernoulli cantilever):
   * an accelerometer at the tip: a small cube of mass m_s and side a_s;
   * the hinge axes are vertical, parallel to gravity, so gravity does no work in the swing plane.
 The free length L is tuned so that the first mode of *this lumped model* (clamped motor) is the
-paper's measured omega_n = 17.872 rad/s (NOTES section 1: the paper's "17.872 Hz" is rad/s).
+paper's measured omega_n = 17.872 rad/s (the paper's "17.872 Hz" is rad/s: its own ZV shaper,
+eq. 33, holds only for that; docs/twin.md).
 The damping is stiffness-proportional (Kelvin-Voigt material damping, D = beta K) with
 beta = 2 zeta_1 / omega_1, so the first mode has the paper's zeta = 0.0089 exactly.
 """

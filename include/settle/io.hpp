@@ -61,8 +61,8 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
 /// read. Every reader of settle::io reads through it.
 std::string read_text_file(const std::filesystem::path& path);
 
-/// The JSON form of a shaper, DESIGN.md's contract: {"shaper", "modes": [{"frequency_hz",
-/// "damping_ratio"}], "impulses": [{"time_s", "amplitude"}], "duration_s"} plus
+/// The JSON form of a shaper, settle's JSON contract (docs/shapers.md): {"shaper", "modes":
+/// [{"frequency_hz", "damping_ratio"}], "impulses": [{"time_s", "amplitude"}], "duration_s"} plus
 /// "sample_rate_hz" (0 for continuous). Indented by `indent` spaces (−1: compact).
 std::string shaper_to_json(const Shaper& shaper, int indent = 2);
 
@@ -140,7 +140,8 @@ std::string mode_prediction_to_json(const ModePrediction& prediction, int indent
 std::string pose_model_summary_to_json(const PoseModel& model,
                                        const std::optional<CrossValidationSummary>& cv,
                                        int indent = 2);
-/// The JSON form of an identification, DESIGN.md's contract: {"method", "segment":
+/// The JSON form of an identification, settle's JSON contract (docs/identification.md): {"method",
+/// "segment":
 /// {"start_s", "end_s"}, "modes": [{"frequency_hz", "damping_ratio", "amplitude",
 /// "frequency_std_hz", "damping_std"}]} (modes dominant first) plus "status", "message",
 /// each mode's "phase_rad", "amplitude_std", "snr_db", the fit's quality ("noise_std",

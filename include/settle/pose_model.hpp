@@ -3,8 +3,8 @@
 /// The pose-dependent vibration model: from a rest pose (six joint angles) and a payload to
 /// the arm's first mode (frequency, damping) with its uncertainty, fitted to a calibration
 /// dataset. The quadratic model is the paper's sec. 2.2 (eqs. 13–22) made robust: the paper's
-/// own grid never moves axes 1 and 6, which makes XᵀX of eq. 22 singular (NOTES §1), so the
-/// fit is a rank-revealing least-squares solve that reports the unidentifiable terms and still
+/// own grid never moves axes 1 and 6, which makes XᵀX of eq. 22 singular (docs/pose_model.md), so
+/// the fit is a rank-revealing least-squares solve that reports the unidentifiable terms and still
 /// predicts. Other models (the physics grey-box model of settle::robot) implement PoseModel and
 /// share the dataset, the cross-validation and the model file. docs/pose_model.md has the
 /// rules (rank threshold, uncertainty, extrapolation) with their reasons.

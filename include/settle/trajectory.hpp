@@ -168,12 +168,12 @@ struct JointLimits {
   friend bool operator==(const JointLimits&, const JointLimits&) = default;
 };
 
-/// Defaults for the Dobot CR16 (NOTES §5): speed 120 °/s for J1/J2 and 180 °/s for J3–J6
-/// (Dobot's data sheet); positions ±360° except J3 ±160°. The acceleration and jerk limits are
-/// settle's choice, not Dobot's: full speed in 0.25 s (480 °/s² for J1/J2, 720 °/s² for
-/// J3–J6) and full acceleration in 0.05 s (9600 and 14400 °/s³). A 0.05 s jerk phase leaves
-/// the S-curve's own spectral null at 20 Hz, above the 7–13 Hz first modes of a loaded
-/// CR16-class arm, so it does not hide the vibration a shaper has to remove.
+/// Defaults for the Dobot CR16 (Dobot's CR16 data sheet): speed 120 °/s for J1/J2 and 180 °/s for
+/// J3–J6 (Dobot's data sheet); positions ±360° except J3 ±160°. The acceleration and jerk limits
+/// are settle's choice, not Dobot's: full speed in 0.25 s (480 °/s² for J1/J2, 720 °/s² for J3–J6)
+/// and full acceleration in 0.05 s (9600 and 14400 °/s³). A 0.05 s jerk phase leaves the S-curve's
+/// own spectral null at 20 Hz, above the 7–13 Hz first modes of a loaded CR16-class arm, so it does
+/// not hide the vibration a shaper has to remove.
 JointLimits cr16_limits();
 
 /// The shape of a point-to-point velocity profile.

@@ -13,7 +13,7 @@ def test_version_matches_cmake():
 
 
 def test_paper_zv_shaper():
-    # The paper's eq. 33 with omega_n = 17.872 rad/s (NOTES §1), zeta = 0.0089.
+    # The paper's eq. 33 with omega_n = 17.872 rad/s (the paper's "Hz" is rad/s), zeta = 0.0089.
     s = settle.zv(settle.mode_from_omega(17.872, 0.0089))
     assert [round(i.amplitude, 4) for i in s.impulses] == [0.5070, 0.4930]  # the paper prints 0.5070 and 0.4930
     assert s.impulses[1].time_s == pytest.approx(0.1758, abs=5e-5)

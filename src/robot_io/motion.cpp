@@ -182,7 +182,7 @@ double Pacer::wait(std::size_t k) const noexcept {
 }
 
 PhaseLock::PhaseLock(double period_s, double cycle_s, double gain, double max_step_s) noexcept
-    : period_s_(period_s), cycle_s_(cycle_s), gain_(gain), max_step_s_(max_step_s) {
+    : cycle_s_(cycle_s), gain_(gain), max_step_s_(max_step_s) {
   const double ratio = period_s / cycle_s;
   active_ = cycle_s > 0.0 && ratio > 0.5 && std::abs(ratio - std::round(ratio)) < 1e-6 * ratio;
 }

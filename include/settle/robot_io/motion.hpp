@@ -117,7 +117,7 @@ class PhaseLock {
   [[nodiscard]] double first_deadline(double earliest_s, double arrival_s) const noexcept;
 
  private:
-  double period_s_, cycle_s_, gain_, max_step_s_;
+  double cycle_s_, gain_, max_step_s_;
   bool active_ = false;
 };
 
