@@ -46,7 +46,18 @@ assert all(len(c["shaped_modes"]) == 2 for c in r["cases"])  # --modes 2 by defa
 assert r["shapers"]["zvd"]["median_delay_s"] > r["shapers"]["zv"]["median_delay_s"] > 0
 PY
 
+# --payload-kg: one payload for every move, or a range.
+"$settle" evaluate --robot cr16 --model "$tmp/demo/physics.json" --poses 1 --seed 3 \
+  --record-s 1 --payload-kg 16 --format json > "$tmp/eval16.json" || fail "evaluate --payload-kg 16 exited $?"
+/usr/bin/python3 -c 'import json, sys; c = json.load(open(sys.argv[1]))["cases"]; assert [x["payload_kg"] for x in c] == [16.0], c' \
+  "$tmp/eval16.json" || fail "--payload-kg 16 must give a 16 kg move"
+
 set +e
+for p in 20 "8:4" "-1" "x"; do
+  "$settle" evaluate --model "$tmp/demo/model.json" --poses 1 --payload-kg "$p" > /dev/null 2> "$tmp/err"
+  [ $? -eq 2 ] || fail "--payload-kg $p must exit 2"
+  grep -q "payload" "$tmp/err" || fail "--payload-kg $p: the message must name the payload: $(cat "$tmp/err")"
+done
 "$settle" evaluate --model "$tmp/demo/model.json" --poses 0 > /dev/null 2>&1
 [ $? -eq 2 ] || fail "--poses 0 must exit 2"
 "$settle" evaluate --model "$tmp/missing.json" --poses 1 > /dev/null 2>&1

@@ -37,6 +37,7 @@ struct EvaluateArgs {
   std::vector<std::string> command_shapers;
   double payload_error = 0.0;
   double stiffness_error = 0.0;
+  std::string payload_kg;
   Format format = Format::text;
 };
 
@@ -206,6 +207,9 @@ void register_evaluate(CLI::App& app) {
   cmd->add_option("--stiffness-error", args->stiffness_error,
                   "Robustness: a physics model's joint stiffnesses x (1 + this), in (-0.5, 0.5]")
       ->capture_default_str();
+  cmd->add_option("--payload-kg", args->payload_kg,
+                  "Payload of every move [kg], or A:B for payloads uniform in [A, B] "
+                  "(default: 0 to the robot's maximum)");
   add_format_option(*cmd, args->format);
   cmd->callback([args, cmd] {
     const PoseModelFile file = read_pose_model(args->model);
@@ -235,6 +239,13 @@ void register_evaluate(CLI::App& app) {
     o.payload_error = args->payload_error;
     o.stiffness_error = args->stiffness_error;
     o.servo_bandwidth_hz = args->servo_bandwidth_hz;
+    if (!args->payload_kg.empty()) {
+      const std::string& p = args->payload_kg;
+      const Range r =
+          parse_band(p.find(':') == std::string::npos ? p + ":" + p : p, "--payload-kg");
+      o.payload_min_kg = r.low;
+      o.payload_max_kg = r.high;
+    }
     for (CommandMethod& m : o.commands) {
       m.options.smoothing_s = args->smoothing;
       m.options.smoothing_boxes = args->smoothing_boxes;
