@@ -1,6 +1,6 @@
 #pragma once
 /// \file calibration.hpp
-/// Calibration of the pose model (issue 6, the paper's sec. 4.2.2): plan a grid of rest poses,
+/// Calibration of the pose model (the paper's sec. 4.2.2): plan a grid of rest poses,
 /// run them as long motions with a stop at each pose, find every stop in the log, identify
 /// its free decay and return one CalibrationSample per stop. The same extraction runs on the
 /// twin's log (calibrate_on_twin) and on a recorded log of a real arm (calibrate_from_log).
@@ -112,7 +112,7 @@ struct CalibrationOptions {
 std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& robot,
                                                         CalibrationGrid grid, const SafetyBox& box);
 
-/// Poses [rad] of the grid (issue 6: axis 2 at 7 positions over 0–90°, axes 3, 4, 5 in 15°
+/// Poses [rad] of the grid (axis 2 at 7 positions over 0–90°, axes 3, 4, 5 in 15°
 /// steps over usable ranges, axes 1 and 6 fixed at the home pose, poses whose flange leaves
 /// the default SafetyBox by forward kinematics dropped), in serpentine order so consecutive
 /// poses differ in one axis by one step. paper ≈ 2500 poses; coarse ≈ 160. Throws
