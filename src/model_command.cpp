@@ -15,13 +15,6 @@ void require(bool ok, const std::string& message) {
   if (!ok) throw InvalidArgument(message);
 }
 
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
-}
-
 std::string short_num(double v) {
   std::ostringstream s;
   s.precision(4);
@@ -31,7 +24,7 @@ std::string short_num(double v) {
 
 std::string vec(const std::vector<double>& v) {
   std::string s = "{";
-  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + format_number(v[i]);
   return s + "}";
 }
 
@@ -78,16 +71,18 @@ Eigen::MatrixXd second_derivative(const Eigen::MatrixXd& x, double h) {
 }  // namespace
 
 void ControllerModel::validate() const {
-  require(std::isfinite(command_rate_hz) && command_rate_hz > 0 && command_rate_hz <= 10000,
-          "controller command rate " + num(command_rate_hz) + " Hz must be in (0, 10000]");
+  require(
+      std::isfinite(command_rate_hz) && command_rate_hz > 0 && command_rate_hz <= 10000,
+      "controller command rate " + format_number(command_rate_hz) + " Hz must be in (0, 10000]");
   require(std::isfinite(servo_bandwidth_hz) && servo_bandwidth_hz >= 0 && servo_bandwidth_hz <= 1e4,
-          "controller servo bandwidth " + num(servo_bandwidth_hz) + " Hz must be in [0, 1e4]");
+          "controller servo bandwidth " + format_number(servo_bandwidth_hz) +
+              " Hz must be in [0, 1e4]");
 }
 
 std::string ControllerModel::to_string() const {
-  return "settle::ControllerModel{" + num(command_rate_hz) +
+  return "settle::ControllerModel{" + format_number(command_rate_hz) +
          ", settle::CommandInterpolation::" + std::string(settle::to_string(interpolation)) + ", " +
-         num(servo_bandwidth_hz) + "}";
+         format_number(servo_bandwidth_hz) + "}";
 }
 
 ControllerModel controller_from(const std::optional<ServoEstimate>& servo, double command_rate_hz) {
@@ -104,28 +99,28 @@ ControllerModel controller_from(const std::optional<ServoEstimate>& servo, doubl
 void ModelCommandOptions::validate() const {
   controller.validate();
   require(std::isfinite(smoothing_s) && std::abs(smoothing_s) <= 10,
-          "model command smoothing " + num(smoothing_s) +
+          "model command smoothing " + format_number(smoothing_s) +
               " must be in [-10, 10] (seconds, or first-mode periods when negative)");
   require(smoothing_boxes <= 4, "model command smoothing boxes " + std::to_string(smoothing_boxes) +
                                     " must be in [0, 4]");
   require(std::isfinite(step_s) && step_s > 0 && step_s <= 1e-3,
-          "model command step " + num(step_s) + " s must be in (0, 1e-3]");
+          "model command step " + format_number(step_s) + " s must be in (0, 1e-3]");
   if (shaper) shaper->validate();
   if (!limits.velocity_rad_s.empty()) limits.validate(limits.velocity_rad_s.size());
 }
 
 std::string ModelCommandOptions::to_string() const {
-  return "settle::ModelCommandOptions{" + controller.to_string() + ", " + num(smoothing_s) + ", " +
-         std::to_string(smoothing_boxes) + "u, " +
+  return "settle::ModelCommandOptions{" + controller.to_string() + ", " +
+         format_number(smoothing_s) + ", " + std::to_string(smoothing_boxes) + "u, " +
          (shaper ? shaper->to_string() : std::string("std::nullopt")) + ", " +
-         (start_compensated ? "true" : "false") + ", " + num(step_s) + ", " + limits.to_string() +
-         "}";
+         (start_compensated ? "true" : "false") + ", " + format_number(step_s) + ", " +
+         limits.to_string() + "}";
 }
 
 std::string ModelCommand::to_string() const {
   return "settle::ModelCommand{" + command.to_string() + ", " + link_reference.to_string() + ", " +
-         num(delay_s) + ", " + vec(final_pose_rad) + ", " + vec(static_compensation_rad) + ", " +
-         peaks.to_string() + "}";
+         format_number(delay_s) + ", " + vec(final_pose_rad) + ", " + vec(static_compensation_rad) +
+         ", " + peaks.to_string() + "}";
 }
 
 ModelCommand model_command(const Robot& model, const JointTrajectory& plan_in,
@@ -413,8 +408,8 @@ void ModelCommandStream::push(const JointTrajectory& plan) {
   for (std::size_t j = 0; j < plan.joints(); ++j) {
     require(std::abs(plan.positions_rad[j].front() - planned_end_[j]) <= 1e-9,
             "model command stream: segment starts with joint " + plan.joint_names[j] + " at " +
-                num(plan.positions_rad[j].front()) + " rad, the previous one ended at " +
-                num(planned_end_[j]) + " rad");
+                format_number(plan.positions_rad[j].front()) + " rad, the previous one ended at " +
+                format_number(planned_end_[j]) + " rad");
   }
   // After a segment the links rest at its planned end, the sag compensated.
   ModelCommandOptions o = options_;

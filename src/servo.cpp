@@ -11,13 +11,6 @@
 namespace settle {
 namespace {
 
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
-}
-
 // Samples the fit accumulates its cost on (the moving parts of the log and 0.1 s after), at
 // most this many: enough for a bandwidth to 0.1 %, and a bounded cost on an hour-long log.
 constexpr std::size_t kMaxFitSamples = 100000;
@@ -129,18 +122,19 @@ Fit fit(const Problem& p, std::size_t from, std::size_t to, const Fit* start = n
 }  // namespace
 
 std::string ServoEstimate::to_string() const {
-  return "settle::ServoEstimate{" + num(bandwidth_hz) + ", " + num(bandwidth_std_hz) + ", " +
-         (linear_interpolation ? "true" : "false") + ", " + num(command_period_s) + ", " +
-         num(residual_rms_rad) + ", " + num(lag_rms_rad) + ", " + std::to_string(samples) + "u}";
+  return "settle::ServoEstimate{" + format_number(bandwidth_hz) + ", " +
+         format_number(bandwidth_std_hz) + ", " + (linear_interpolation ? "true" : "false") + ", " +
+         format_number(command_period_s) + ", " + format_number(residual_rms_rad) + ", " +
+         format_number(lag_rms_rad) + ", " + std::to_string(samples) + "u}";
 }
 
 std::string ServoEstimate::to_fields() const {
-  return "servo_bandwidth_hz=" + num(bandwidth_hz) +
-         " servo_bandwidth_std_hz=" + num(bandwidth_std_hz) +
+  return "servo_bandwidth_hz=" + format_number(bandwidth_hz) +
+         " servo_bandwidth_std_hz=" + format_number(bandwidth_std_hz) +
          " interpolation=" + (linear_interpolation ? "linear" : "hold") +
-         " command_period_s=" + num(command_period_s) +
-         " residual_rms_rad=" + num(residual_rms_rad) + " lag_rms_rad=" + num(lag_rms_rad) +
-         " samples=" + std::to_string(samples);
+         " command_period_s=" + format_number(command_period_s) +
+         " residual_rms_rad=" + format_number(residual_rms_rad) +
+         " lag_rms_rad=" + format_number(lag_rms_rad) + " samples=" + std::to_string(samples);
 }
 
 ServoEstimate ServoEstimate::from_fields(std::string_view fields, std::string_view source) {
@@ -188,7 +182,8 @@ ServoEstimate ServoEstimate::from_fields(std::string_view fields, std::string_vi
   }
   if (seen == 0) throw bad("no servo_bandwidth_hz");
   if (!(e.bandwidth_hz > 0) || e.bandwidth_std_hz < 0) {
-    throw bad("servo_bandwidth_hz " + num(e.bandwidth_hz) + " must be > 0 and its std >= 0");
+    throw bad("servo_bandwidth_hz " + format_number(e.bandwidth_hz) +
+              " must be > 0 and its std >= 0");
   }
   return e;
 }
@@ -212,8 +207,8 @@ ServoEstimate estimate_servo(std::span<const double> time_s,
   if (n < 16) throw InvalidData("servo fit: " + std::to_string(n) + " samples; at least 16 needed");
   for (std::size_t i = 1; i < n; ++i) {
     if (!(time_s[i] > time_s[i - 1]) || !std::isfinite(time_s[i])) {
-      throw InvalidData("servo fit: time " + num(time_s[i]) + " s at sample " + std::to_string(i) +
-                        " does not increase");
+      throw InvalidData("servo fit: time " + format_number(time_s[i]) + " s at sample " +
+                        std::to_string(i) + " does not increase");
     }
   }
   Problem p;
@@ -320,7 +315,7 @@ ServoEstimate estimate_servo(std::span<const double> time_s,
     throw NoResult(
         "servo fit: no bandwidth in [0.5, 2000] Hz explains the lag between the "
         "setpoints and the encoders (best " +
-        num(all.omega / (2 * std::numbers::pi)) + " Hz at the edge)");
+        format_number(all.omega / (2 * std::numbers::pi)) + " Hz at the edge)");
   }
   const std::size_t half = p.end / 2;
   const Fit first = fit(p, 0, half, &all), second = fit(p, half, p.end, &all);
