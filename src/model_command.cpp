@@ -265,15 +265,13 @@ ModelCommand model_command(const Robot& model, const JointTrajectory& plan_in,
     }
   }
   // The motors' torque, where the description gives their peak: J_r θ̈_m + τ must fit.
+  const Eigen::MatrixXd motor_acc = second_derivative(q + phi, h);
   for (std::size_t j = 0; j < nm; ++j) {
     const auto d = static_cast<Eigen::Index>(model.motor_dofs()[j]);
     const DriveEffects& e = model.springs()[static_cast<std::size_t>(d)].drive;
     if (e.motor_peak_torque_nm <= 0) continue;
     for (Eigen::Index i = 1; i + 1 < ni; ++i) {
-      const double acc = (q(d, i + 1) + phi(d, i + 1) - 2.0 * (q(d, i) + phi(d, i)) + q(d, i - 1) +
-                          phi(d, i - 1)) /
-                         (h * h);
-      const double torque = e.rotor_inertia_kgm2 * acc + tau(d, i);
+      const double torque = e.rotor_inertia_kgm2 * motor_acc(d, i) + tau(d, i);
       if (std::abs(torque) > e.motor_peak_torque_nm) {
         throw InvalidData(
             who + ": joint " + plan_in.joint_names[j] + " needs " + short_num(torque) +

@@ -150,6 +150,17 @@ TEST(ModelCommand, RefusesWhatItCannotDo) {
     EXPECT_NE(std::string(e.what()).find("rad/s, above its limit"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("joint J"), std::string::npos) << e.what();
   }
+  // A motor whose peak torque the move needs more than: named with the joint and the peak.
+  RobotDescription weak = d;
+  weak.joints[1].drive.motor_peak_torque_nm = 50;
+  const Robot weak_robot(weak, default_payload(weak, 8.0));
+  try {
+    (void)model_command(weak_robot, plan, {});
+    ADD_FAILURE() << "expected a motor torque error";
+  } catch (const InvalidData& e) {
+    EXPECT_NE(std::string(e.what()).find("of motor torque"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("peak 50 N*m"), std::string::npos) << e.what();
+  }
   // Bad options.
   ModelCommandOptions bad;
   bad.step_s = 0;

@@ -735,6 +735,54 @@ TEST(TwinDrive, FrictionAndHysteresisDissipateAndStiffenSmallMotion) {
   EXPECT_GT(f_drive, f_plain * 1.005) << f_plain << " Hz -> " << f_drive << " Hz";
 }
 
+TEST(TwinDrive, TorqueFeasibleLimitsSlowAMoveToTheMotorsPeak) {
+  // A full-speed 16 kg move of the outstretched arm needs more than its motors give: the
+  // limits come back slowed so that the rigid-body torque (with the rotor inertia) stays within
+  // 90 % of each motor's peak, and no slower than that; gravity beyond the peak is an error.
+  RobotDescription d = read_robot_description("cr16");
+  const Robot robot(d, default_payload(d, 16));
+  const std::vector<double> from = test::deg({0, 0, 0, 0, 0, 0}),
+                            to = test::deg({60, 80, 30, 0, 0, 0});
+  const JointLimits full = motion_limits(robot);
+  auto peak_ratio = [&](const JointLimits& l) {
+    const JointTrajectory p = resample(plan_move(from, to, l, Profile::scurve), 1000.0);
+    const auto n = static_cast<Eigen::Index>(p.samples());
+    Eigen::MatrixXd q(6, n), qd(6, n), qdd(6, n);
+    for (Eigen::Index j = 0; j < 6; ++j)
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const auto jj = static_cast<std::size_t>(j), ii = static_cast<std::size_t>(i);
+        q(j, i) = p.positions_rad[jj][ii];
+        qd(j, i) = p.velocities_rad_s[jj][ii];
+        qdd(j, i) = p.accelerations_rad_s2[jj][ii];
+      }
+    const Eigen::MatrixXd tau = robot.inverse_dynamics(q, qd, qdd);
+    double worst = 0;
+    for (Eigen::Index j = 0; j < 6; ++j) {
+      const DriveEffects& e = d.joints[static_cast<std::size_t>(j)].drive;
+      for (Eigen::Index i = 0; i < n; ++i)
+        worst = std::max(
+            worst, std::abs(tau(j, i) + e.rotor_inertia_kgm2 * qdd(j, i)) / e.motor_peak_torque_nm);
+    }
+    return worst;
+  };
+  ASSERT_GT(peak_ratio(full), 0.9);
+  const JointLimits slow = torque_feasible_limits(robot, from, to, full, Profile::scurve);
+  EXPECT_LT(slow.velocity_rad_s[0], full.velocity_rad_s[0]);
+  const double r = peak_ratio(slow);
+  EXPECT_LE(r, 0.9 * 1.01);
+  EXPECT_GT(r, 0.9 * 0.97);  // the smallest slow-down that fits, not more
+  // A move that fits is left alone.
+  const std::vector<double> near = test::deg({0, 0, 0, 0, 5, 0});
+  EXPECT_EQ(torque_feasible_limits(robot, from, near, full, Profile::scurve), full);
+  // Gravity alone over the peak: no duration fits.
+  RobotDescription weak = d;
+  weak.joints[1].drive.motor_peak_torque_nm = 20;
+  const Robot weak_robot(weak, default_payload(weak, 16));
+  EXPECT_THROW((void)torque_feasible_limits(weak_robot, from, to, motion_limits(weak_robot),
+                                            Profile::scurve),
+               InvalidData);
+}
+
 TEST(TwinDrive, MotorSpeedSaturates) {
   // A setpoint far away: the servo would accelerate the motor beyond its speed limit, which the
   // drive caps (a 1 ms pull back to the limit, so within 2 % of it).
