@@ -353,15 +353,68 @@ std::optional<ServoEstimate> combine_servo(const std::vector<std::optional<Servo
 
 }  // namespace
 
+std::vector<CalibrationChunkSpan> calibration_chunks(std::size_t pose_count,
+                                                     const CalibrationOptions& options) {
+  if (options.chunk_poses == 0) throw InvalidArgument("calibration: chunk_poses must be >= 1");
+  std::vector<CalibrationChunkSpan> chunks;
+  for (std::size_t p = 0; p < options.payloads_kg.size(); ++p) {
+    for (std::size_t b = 0; b < pose_count; b += options.chunk_poses) {
+      chunks.push_back({p, b, std::min(pose_count, b + options.chunk_poses)});
+    }
+  }
+  return chunks;
+}
+
+namespace {
+
+// The number of leading chunks `partial` holds; throws InvalidData when it is not a whole
+// number of them or its stops are not the plan's.
+std::size_t resumed_chunks(const CalibrationPartial& partial,
+                           const std::vector<CalibrationChunkSpan>& chunks,
+                           const std::vector<std::vector<double>>& poses_rad,
+                           const CalibrationOptions& options) {
+  const auto& samples = partial.report.dataset.samples;
+  if (partial.report.reasons.size() != samples.size()) {
+    throw InvalidData("calibration resume: " + std::to_string(samples.size()) + " samples but " +
+                      std::to_string(partial.report.reasons.size()) + " reasons");
+  }
+  std::size_t rows = 0, done = 0;
+  for (; done < chunks.size() && rows < samples.size(); ++done) {
+    const CalibrationChunkSpan& k = chunks[done];
+    if (rows + (k.end - k.begin) > samples.size()) {
+      throw InvalidData("calibration resume: " + std::to_string(samples.size()) +
+                        " stops are not a whole number of chunks (this chunk ends at stop " +
+                        std::to_string(rows + k.end - k.begin) + ")");
+    }
+    for (std::size_t i = k.begin; i < k.end; ++i, ++rows) {
+      const CalibrationSample& s = samples[rows];
+      bool same = s.payload_kg == options.payloads_kg[k.payload];
+      for (std::size_t j = 0; same && j < s.pose_rad.size(); ++j) {
+        same = j < poses_rad[i].size() && s.pose_rad[j] == poses_rad[i][j];
+      }
+      if (!same) {
+        throw InvalidData("calibration resume: stop " + std::to_string(rows + 1) + " (payload " +
+                          num(s.payload_kg) + " kg) is not the plan's stop at that place (pose " +
+                          std::to_string(i + 1) + ", payload " +
+                          num(options.payloads_kg[k.payload]) +
+                          " kg): the partial run was made with another grid, poses or payloads");
+      }
+    }
+  }
+  if (rows < samples.size()) {
+    throw InvalidData("calibration resume: " + std::to_string(samples.size()) +
+                      " stops, more than the plan's " + std::to_string(rows));
+  }
+  return done;
+}
+
+}  // namespace
+
 CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
                                           const std::vector<std::vector<double>>& poses_rad,
                                           const CalibrationOptions& options) {
   options.validate();
   if (poses_rad.empty()) throw InvalidArgument("calibration: no poses to run");
-  // A chunk: one payload, poses [begin, end), started from the pose before it.
-  struct Chunk {
-    std::size_t payload, begin, end;
-  };
   std::vector<Robot> robots, planners;
   const RobotDescription& plan_from = options.planning ? *options.planning : robot;
   for (double p : options.payloads_kg) {
@@ -372,22 +425,27 @@ CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
   for (std::size_t i = 0; i < poses_rad.size(); ++i) {
     robots.front().check_pose(poses_rad[i], "calibration pose " + std::to_string(i));
   }
-  std::vector<Chunk> chunks;
-  for (std::size_t p = 0; p < robots.size(); ++p) {
-    for (std::size_t b = 0; b < poses_rad.size(); b += options.chunk_poses) {
-      chunks.push_back({p, b, std::min(poses_rad.size(), b + options.chunk_poses)});
+  const std::vector<CalibrationChunkSpan> chunks = calibration_chunks(poses_rad.size(), options);
+  std::vector<CalibrationReport> results(chunks.size());
+  std::size_t skip = 0;
+  if (options.resume) {
+    skip = resumed_chunks(*options.resume, chunks, poses_rad, options);
+    for (std::size_t p = 0; p < servo.size() && p < options.resume->servo.size(); ++p) {
+      servo[p] = options.resume->servo[p];
     }
   }
-  std::vector<CalibrationReport> results(chunks.size());
   const std::size_t total = poses_rad.size() * robots.size();
-  std::atomic<std::size_t> next{0};
-  std::size_t done = 0;
+  std::atomic<std::size_t> next{skip};
+  std::size_t done = options.resume ? options.resume->report.dataset.samples.size() : 0;
+  // Chunks finished but not yet handed to on_chunk, which takes them in run order.
+  std::vector<char> finished(chunks.size(), 0);
+  std::size_t next_emit = skip;
   std::mutex mutex;
   std::exception_ptr failure;
   auto worker = [&] {
     for (std::size_t c; (c = next.fetch_add(1)) < chunks.size();) {
       try {
-        const Chunk& k = chunks[c];
+        const CalibrationChunkSpan& k = chunks[c];
         const Robot& r = robots[k.payload];
         // The first chunk starts from its second pose (a neighbour inside the box), so that
         // its first stop too ends a move; the others from the pose before them.
@@ -410,7 +468,16 @@ CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
           servo[k.payload] = estimate_servo(log.time_s, log.command_rad, log.encoder_rad);
         }
         std::lock_guard lock(mutex);
+        if (failure) break;
         done += k.end - k.begin;
+        finished[c] = 1;
+        for (; next_emit < chunks.size() && finished[next_emit]; ++next_emit) {
+          if (!options.on_chunk) continue;
+          const CalibrationChunkSpan& e = chunks[next_emit];
+          const bool first = options.fit_servo && e.begin == 0;
+          options.on_chunk({next_emit, e, results[next_emit],
+                            first ? servo[e.payload] : std::optional<ServoEstimate>{}});
+        }
         if (options.progress) options.progress(done, total);
       } catch (...) {
         std::lock_guard lock(mutex);
@@ -427,7 +494,9 @@ CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
   for (std::thread& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);
   CalibrationReport all;
-  for (CalibrationReport& r : results) {
+  if (options.resume) all = options.resume->report;
+  for (std::size_t c = skip; c < results.size(); ++c) {
+    CalibrationReport& r = results[c];
     all.dataset.samples.insert(all.dataset.samples.end(), r.dataset.samples.begin(),
                                r.dataset.samples.end());
     all.reasons.insert(all.reasons.end(), r.reasons.begin(), r.reasons.end());

@@ -38,6 +38,38 @@ expect_in "$tmp/d.csv" "q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,payload_kg,fre
 [ "$(grep -vc "^#" "$tmp/d.csv")" = 4 ] || { echo "FAIL: dataset rows"; cat "$tmp/d.csv"; fail=1; }
 [ -s "$tmp/err" ] && ! grep -q $'\r' "$tmp/err" || { echo "FAIL: progress bar drawn on a pipe"; fail=1; }
 
+# Nothing lost: a run is journaled in OUTPUT.partial chunk by chunk; killed and resumed (on
+# another thread count) it writes the uninterrupted run's file byte for byte.
+run=(calibrate --poses "$tmp/three.csv" --payload-kg 8,0 --accel-rate-hz 2000 --settle-s 1
+  --chunk-poses 1)
+expect_code 0 "calibrate, uninterrupted" -- "${run[@]}" --threads 2 -o "$tmp/whole.csv"
+[ ! -e "$tmp/whole.csv.partial" ] || { echo "FAIL: journal left after a finished run"; fail=1; }
+"$settle" "${run[@]}" --threads 1 -o "$tmp/cut.csv" 2>/dev/null &
+pid=$!
+for _ in $(seq 600); do grep -q "^# settle chunk done: 2/" "$tmp/cut.csv.partial" 2>/dev/null && break; sleep 0.1; done
+kill "$pid" 2>/dev/null; wait "$pid" 2>/dev/null
+if [ -e "$tmp/cut.csv" ]; then
+  echo "NOTE: the run finished before it was killed; resuming a copy cut after two chunks"
+  rm -f "$tmp/cut.csv"
+fi
+[ -s "$tmp/cut.csv.partial" ] || { echo "FAIL: no journal of the killed run"; fail=1; }
+# Cut inside the third chunk too, as a kill during a write would: the cut lines are dropped.
+awk '/^# settle chunk done: 2\// { print; exit } { print }' "$tmp/cut.csv.partial" >"$tmp/j"
+grep -v '^#' "$tmp/whole.csv" | sed -n 6p | cut -c1-20 >>"$tmp/j"
+printf '0,0,-0.52' >>"$tmp/j"
+cp "$tmp/j" "$tmp/cut.csv.partial"
+expect_error 2 "cut.csv.partial holds an interrupted run" "journal not overwritten without --resume" \
+  -- "${run[@]}" -o "$tmp/cut.csv"
+expect_error 2 "seed 1 there, 9 here" "resume with other settings refused" \
+  -- "${run[@]}" --seed 9 -o "$tmp/cut.csv" --resume
+expect_code 0 "calibrate --resume" -- "${run[@]}" --threads 2 -o "$tmp/cut.csv" --resume
+expect_in "$tmp/err" "resuming" "resume reported"
+expect_in "$tmp/err" "2 of 6 chunks (2 stops) done" "resume counts the finished chunks"
+cmp -s "$tmp/whole.csv" "$tmp/cut.csv" || { echo "FAIL: resumed run differs"; diff "$tmp/whole.csv" "$tmp/cut.csv" | head; fail=1; }
+[ ! -e "$tmp/cut.csv.partial" ] || { echo "FAIL: journal left after the resumed run"; fail=1; }
+expect_error 2 "give -o" "resume without an output file" -- "${run[@]}" --resume
+expect_error 2 "--resume" "resume of a log" -- calibrate --log "$tmp/whole.csv" --payload-kg 0 --resume
+
 # A recorded log: two stops, a 10 Hz decay after the first, nothing after the second.
 awk 'BEGIN {
   pi = 3.14159265358979; w = 2 * pi * 10; srand(5)

@@ -139,11 +139,11 @@ TEST(Calibration, LogPathEqualsTwinPath) {
   std::vector<std::string> columns{"time_s"};
   std::vector<std::vector<double>> data{log.time_s};
   for (std::size_t j = 0; j < 6; ++j) {
-    columns.push_back("q" + std::to_string(j + 1) + "_cmd");
+    columns.push_back(std::string("q") + std::to_string(j + 1) + "_cmd");
     data.push_back(log.command_rad[j]);
   }
   for (std::size_t j = 0; j < 6; ++j) {
-    columns.push_back("q" + std::to_string(j + 1) + "_actual");
+    columns.push_back(std::string("q") + std::to_string(j + 1) + "_actual");
     data.push_back(log.encoder_rad[j]);
   }
   const char* const acc_names[] = {"acc_x", "acc_y", "acc_z"};
@@ -154,6 +154,83 @@ TEST(Calibration, LogPathEqualsTwinPath) {
   const CsvTable table = parse_csv(format_csv(columns, data), "twin log");
   EXPECT_EQ(calibrate_from_log(table, 8.0), twin);
   EXPECT_EQ(twin.samples.size(), 2u);
+}
+
+// A run hands its chunks to on_chunk in run order at any thread count, and a run resumed
+// from any whole number of them is the uninterrupted run, bit for bit.
+TEST(Calibration, ChunksArriveInOrderAndAResumedRunIsTheUninterruptedOne) {
+  const RobotDescription d = read_robot_description("cr16");
+  const auto grid = plan_calibration_poses(d, CalibrationGrid::coarse);
+  std::mt19937_64 rng(test::seed());
+  const std::size_t first = std::uniform_int_distribution<std::size_t>(0, grid.size() - 3)(rng);
+  const std::vector<std::vector<double>> poses(
+      grid.begin() + static_cast<std::ptrdiff_t>(first),
+      grid.begin() + static_cast<std::ptrdiff_t>(first + 3));
+  CalibrationOptions o = fast_options();
+  o.payloads_kg = {0.0, 16.0};
+  o.chunk_poses = 2;  // chunks of 2 and 1 poses per payload
+  o.settle_s = 0.5;
+  const auto spans = calibration_chunks(poses.size(), o);
+  ASSERT_EQ(spans.size(), 4u);
+  EXPECT_EQ(spans[1], (CalibrationChunkSpan{0, 2, 3}));
+  EXPECT_EQ(spans[2], (CalibrationChunkSpan{1, 0, 2}));
+  std::vector<CalibrationChunkResult> chunks;
+  o.on_chunk = [&](const CalibrationChunkResult& c) { chunks.push_back(c); };
+  const CalibrationReport full = run_calibration_on_twin(d, poses, o);
+  ASSERT_EQ(chunks.size(), spans.size());
+  CalibrationReport joined;
+  for (std::size_t c = 0; c < chunks.size(); ++c) {
+    EXPECT_EQ(chunks[c].index, c);
+    EXPECT_EQ(chunks[c].span, spans[c]);
+    // The servo lag is fitted on each payload's first chunk and handed over with it.
+    EXPECT_EQ(chunks[c].servo.has_value(), spans[c].begin == 0);
+    joined.dataset.samples.insert(joined.dataset.samples.end(),
+                                  chunks[c].part.dataset.samples.begin(),
+                                  chunks[c].part.dataset.samples.end());
+    joined.reasons.insert(joined.reasons.end(), chunks[c].part.reasons.begin(),
+                          chunks[c].part.reasons.end());
+  }
+  EXPECT_EQ(joined.dataset.samples, full.dataset.samples);
+  EXPECT_EQ(joined.reasons, full.reasons);
+  ASSERT_TRUE(full.dataset.servo.has_value());
+
+  // Interrupted after 1, 2 or 3 chunks and resumed, on another thread count.
+  for (std::size_t done = 1; done < spans.size(); ++done) {
+    CalibrationPartial partial;
+    for (std::size_t c = 0; c < done; ++c) {
+      const CalibrationReport& part = chunks[c].part;
+      partial.report.dataset.samples.insert(partial.report.dataset.samples.end(),
+                                            part.dataset.samples.begin(),
+                                            part.dataset.samples.end());
+      partial.report.reasons.insert(partial.report.reasons.end(), part.reasons.begin(),
+                                    part.reasons.end());
+      partial.servo.resize(spans[c].payload + 1);
+      if (chunks[c].servo) partial.servo[spans[c].payload] = chunks[c].servo;
+    }
+    CalibrationOptions r = o;
+    r.threads = done % 2 + 1;
+    std::vector<std::size_t> seen;
+    r.on_chunk = [&](const CalibrationChunkResult& c) { seen.push_back(c.index); };
+    r.resume = partial;
+    const CalibrationReport resumed = run_calibration_on_twin(d, poses, r);
+    EXPECT_EQ(resumed, full) << "resumed after " << done << " chunks";
+    ASSERT_EQ(seen.size(), spans.size() - done);
+    EXPECT_EQ(seen.front(), done);
+  }
+
+  // A partial run that ends inside a chunk, or whose stops are not the plan's, is refused.
+  CalibrationOptions bad = o;
+  bad.resume = CalibrationPartial{};
+  bad.resume->report.dataset.samples.assign(full.dataset.samples.begin(),
+                                            full.dataset.samples.begin() + 1);
+  bad.resume->report.reasons.assign(1, "");
+  test::expect_throws_with<InvalidData>([&] { run_calibration_on_twin(d, poses, bad); },
+                                        "not a whole number of chunks");
+  bad.resume->report.dataset.samples.assign(full.dataset.samples.begin() + 2,
+                                            full.dataset.samples.begin() + 4);
+  bad.resume->report.reasons.assign(2, "");
+  test::expect_throws_with<InvalidData>([&] { run_calibration_on_twin(d, poses, bad); },
+                                        "is not the plan's stop");
 }
 
 // A synthetic log at `rate` of `samples` rows: a 0.2 s move of axis 2 to 0.1 rad, a rest to

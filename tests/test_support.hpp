@@ -27,4 +27,15 @@ inline std::vector<double> deg(std::initializer_list<double> values) {
   return out;
 }
 
+/// Expects `f()` to throw an `E` whose message contains `text`.
+template <class E, class F>
+void expect_throws_with(F&& f, const std::string& text) {
+  try {
+    f();
+    ADD_FAILURE() << "no exception; expected one whose message contains '" << text << "'";
+  } catch (const E& e) {
+    EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace settle::test

@@ -1,11 +1,16 @@
 #include "cli.hpp"
 
+#include <unistd.h>
+
 #include <cerrno>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <iostream>
+#include <limits>
+#include <memory>
 
 #include "settle/error.hpp"
 #include "settle/io.hpp"
@@ -170,6 +175,38 @@ void write_output(const std::string& path, const std::string& content) {
   } else {
     write_file_atomic(path, content);
   }
+}
+
+std::function<void(std::size_t, std::size_t)> stderr_progress(std::string label, std::string unit) {
+  using Clock = std::chrono::steady_clock;
+  const bool terminal = isatty(STDERR_FILENO) != 0;
+  const Clock::time_point start = Clock::now();
+  auto last_line = std::make_shared<Clock::time_point>(start);
+  auto first_done = std::make_shared<std::size_t>(std::numeric_limits<std::size_t>::max());
+  return [=](std::size_t done, std::size_t total) {
+    const Clock::time_point now = Clock::now();
+    const double elapsed = std::chrono::duration<double>(now - start).count();
+    // The rate counts from the first report: a resumed run starts with units already done.
+    if (*first_done == std::numeric_limits<std::size_t>::max()) *first_done = done;
+    const double rate = elapsed > 0 ? static_cast<double>(done - *first_done) / elapsed : 0.0;
+    char eta[64] = "";
+    if (rate > 0 && done < total) {
+      const double left = static_cast<double>(total - done) / rate;
+      std::snprintf(eta, sizeof eta, ", %.0f min %02.0f s left", std::floor(left / 60),
+                    std::fmod(left, 60.0));
+    }
+    char line[256];
+    std::snprintf(line, sizeof line, "%s: %zu/%zu %s, %.2f/s%s", label.c_str(), done, total,
+                  unit.c_str(), rate, eta);
+    if (terminal) {
+      std::fprintf(stderr, "\r%s\x1b[K%s", line, done == total ? "\n" : "");
+    } else {
+      if (elapsed < 10.0 || std::chrono::duration<double>(now - *last_line).count() < 30.0) return;
+      *last_line = now;
+      std::fprintf(stderr, "%s\n", line);
+    }
+    std::fflush(stderr);
+  };
 }
 
 }  // namespace settle::cli

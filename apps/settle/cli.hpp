@@ -52,6 +52,13 @@ void add_shaper_options(CLI::App& command, ShaperOptions& options, bool required
 /// inconsistent or malformed values.
 DesignRequest to_design_request(const ShaperOptions& options);
 
+/// Progress of a long run on stderr, as (done, total) units arrive: on a terminal one line
+/// redrawn in place ("label: done/total unit, rate/s, time left"); otherwise (a log file) a
+/// plain line every 30 s once the run has taken 10 s, so short runs and pipes stay quiet.
+/// Not thread-safe: call it from one thread at a time.
+std::function<void(std::size_t done, std::size_t total)> stderr_progress(std::string label,
+                                                                         std::string unit);
+
 /// Registers a subcommand. Every file cmd_*.cpp provides one of these; main.cpp calls them.
 using Register = std::function<void(CLI::App&)>;
 void register_design(CLI::App& app);

@@ -1,10 +1,13 @@
 // settle calibrate: the calibration dataset of the pose model, from the twin or a recorded log.
 
-#include <unistd.h>
-
+#include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <initializer_list>
 #include <iostream>
 #include <memory>
@@ -14,6 +17,7 @@
 #include "settle/calibration.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/version.hpp"
 
 namespace settle::cli {
 namespace {
@@ -35,6 +39,8 @@ struct CalibrateArgs {
   bool list_poses = false;
   std::string poses;
   std::string output;
+  bool resume = false;
+  std::size_t chunk_poses = CalibrationOptions{}.chunk_poses;
 };
 
 std::string summary(const CalibrationReport& r, double seconds) {
@@ -50,14 +56,186 @@ std::string summary(const CalibrationReport& r, double seconds) {
   return out;
 }
 
-// A one-line bar, redrawn in place; only on a terminal so logs and pipes stay clean.
-void draw_progress(std::size_t done, std::size_t total) {
-  const int width = 40;
-  const int filled = total ? static_cast<int>(width * done / total) : width;
-  std::fprintf(stderr, "\r[%.*s%*s] %zu/%zu stops", filled,
-               "########################################", width - filled, "", done, total);
-  if (done == total) std::fputc('\n', stderr);
-  std::fflush(stderr);
+// The journal of a run written to a file: OUTPUT.partial holds the settings, the CSV header
+// and then each finished chunk's rows followed by its failure reasons, its servo fit and an
+// end marker, flushed as the chunk finishes. An interrupted run keeps every finished chunk;
+// `--resume` reads them back and runs the rest. The output itself is written once, at the end,
+// atomically, and the journal removed.
+constexpr std::string_view kRunComment = "# settle calibrate run: ";
+constexpr std::string_view kFailedComment = "# settle failed: ";
+constexpr std::string_view kServoRunComment = "# settle servo-run: payload=";
+constexpr std::string_view kChunkComment = "# settle chunk done: ";
+
+std::filesystem::path journal_path(const std::string& output) {
+  return output + ".partial";
+}
+
+// The journal's first line: every setting the stops depend on, so a resume with other settings
+// is refused (the plan check in the library also compares every stop's pose and payload).
+std::string run_line(const CalibrateArgs& a, const CalibrationOptions& o, std::size_t poses) {
+  std::string payloads;
+  for (double p : o.payloads_kg) payloads += (payloads.empty() ? "" : ",") + format_number(p);
+  return std::string(kRunComment) + "robot=" + a.robot + " nominal=" + a.nominal +
+         " grid=" + (a.poses.empty() ? a.grid : "poses:" + a.poses) +
+         " poses=" + std::to_string(poses) + " payloads_kg=" + payloads +
+         " seed=" + std::to_string(o.seed) +
+         " command_rate_hz=" + format_number(o.command_rate_hz) +
+         " accel_rate_hz=" + format_number(o.accel_rate_hz) +
+         " settle_s=" + format_number(o.settle_s) +
+         " excitation_deg=" + format_number(o.excitation_deg) +
+         " chunk_poses=" + std::to_string(o.chunk_poses) + " settle=" + std::string(kVersion);
+}
+
+// The rows of `samples` as the dataset CSV has them, without the header.
+std::string rows_of(const std::vector<CalibrationSample>& samples) {
+  CalibrationDataset d;
+  d.samples = samples;
+  const std::string text = format_calibration_dataset(d);
+  return text.substr(text.find('\n') + 1);
+}
+
+// Appends to the journal, flushed before it returns.
+class Journal {
+ public:
+  Journal(std::filesystem::path path, bool keep) : path_(std::move(path)) {
+    errno = 0;
+    out_.open(path_, std::ios::binary | (keep ? std::ios::app : std::ios::trunc));
+    if (!out_) fail(errno);
+  }
+  void append(std::string_view text) {
+    errno = 0;
+    out_.write(text.data(), static_cast<std::streamsize>(text.size()));
+    out_.flush();
+    if (!out_) fail(errno);
+  }
+  void remove() {
+    out_.close();
+    std::error_code ignored;
+    std::filesystem::remove(path_, ignored);
+  }
+
+ private:
+  [[noreturn]] void fail(int error) const {
+    throw IoError("cannot write the run's journal '" + path_.string() + "'" +
+                  (error ? std::string(": ") + std::strerror(error) : std::string()));
+  }
+  std::filesystem::path path_;
+  std::ofstream out_;
+};
+
+std::string chunk_text(const CalibrationChunkResult& c, std::size_t first_row, std::size_t total) {
+  std::string text = rows_of(c.part.dataset.samples);
+  for (std::size_t i = 0; i < c.part.reasons.size(); ++i) {
+    if (!c.part.reasons[i].empty()) {
+      text += std::string(kFailedComment) + std::to_string(first_row + i + 1) + " " +
+              c.part.reasons[i] + "\n";
+    }
+  }
+  if (c.servo) {
+    text += std::string(kServoRunComment) + std::to_string(c.span.payload) + " " +
+            c.servo->to_fields() + "\n";
+  }
+  return text + std::string(kChunkComment) + std::to_string(c.index + 1) + "/" +
+         std::to_string(total) + "\n";
+}
+
+// What a journal holds up to its last finished chunk, and that prefix's length in bytes.
+struct Resumed {
+  CalibrationPartial partial;
+  std::size_t bytes = 0;
+  std::size_t chunks = 0;
+};
+
+// The settings of two run lines that differ, as "seed 1 there, 5 here; ...".
+InvalidArgument settings_differ(const std::string& source, std::string_view had,
+                                std::string_view want) {
+  auto fields = [](std::string_view line) {
+    std::vector<std::pair<std::string, std::string>> out;
+    line.remove_prefix(kRunComment.size());
+    while (!line.empty()) {
+      const std::size_t space = std::min(line.find(' '), line.size());
+      const std::string_view f = line.substr(0, space);
+      const std::size_t eq = f.find('=');
+      out.emplace_back(std::string(f.substr(0, eq)),
+                       eq == std::string_view::npos ? "" : std::string(f.substr(eq + 1)));
+      line.remove_prefix(std::min(line.size(), space + 1));
+    }
+    return out;
+  };
+  const auto a = fields(had), b = fields(want);
+  std::string diff;
+  for (const auto& [key, value] : b) {
+    std::string there = "(none)";
+    for (const auto& [k, v] : a) {
+      if (k == key) there = v;
+    }
+    if (there != value) {
+      diff += (diff.empty() ? "" : "; ") + key + " " + (there.empty() ? "''" : there) + " there, " +
+              (value.empty() ? "''" : value) + " here";
+    }
+  }
+  if (diff.empty()) diff = "its settings line differs";
+  return InvalidArgument(source + " is a run with other settings (" + diff +
+                         "): resume with the same options, or delete it to start over");
+}
+
+Resumed read_journal(const std::filesystem::path& path, const std::string& expected_run_line) {
+  const std::string text = read_text_file(path);
+  Resumed r;
+  const std::string source = path.string();
+  std::size_t pos = 0, line_number = 0;
+  bool have_run_line = false;
+  std::vector<std::pair<std::size_t, std::string>> failed;
+  while (pos < text.size()) {
+    const std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) break;  // a line cut by the interruption
+    const std::string_view line(text.data() + pos, end - pos);
+    ++line_number;
+    pos = end + 1;
+    if (line.starts_with(kRunComment)) {
+      if (line != expected_run_line) throw settings_differ(source, line, expected_run_line);
+      have_run_line = true;
+    } else if (line.starts_with(kFailedComment)) {
+      const std::string_view rest = line.substr(kFailedComment.size());
+      const std::size_t space = rest.find(' ');
+      std::size_t row = 0;
+      const auto [p, ec] = std::from_chars(rest.data(), rest.data() + space, row);
+      if (space == std::string_view::npos || ec != std::errc() || row == 0) {
+        throw InvalidData(source + " line " + std::to_string(line_number) +
+                          ": malformed failure line");
+      }
+      failed.emplace_back(row - 1, std::string(rest.substr(space + 1)));
+    } else if (line.starts_with(kServoRunComment)) {
+      const std::string_view rest = line.substr(kServoRunComment.size());
+      const std::size_t space = rest.find(' ');
+      std::size_t payload = 0;
+      const auto [p, ec] = std::from_chars(rest.data(), rest.data() + space, payload);
+      if (space == std::string_view::npos || ec != std::errc() || payload > 1000) {
+        throw InvalidData(source + " line " + std::to_string(line_number) +
+                          ": malformed servo line");
+      }
+      if (r.partial.servo.size() <= payload) r.partial.servo.resize(payload + 1);
+      r.partial.servo[payload] = ServoEstimate::from_fields(rest.substr(space + 1), source);
+    } else if (line.starts_with(kChunkComment)) {
+      r.bytes = pos;
+      ++r.chunks;
+    }
+  }
+  if (!have_run_line) {
+    throw InvalidData(source + " is not a settle calibrate journal (no '" +
+                      std::string(kRunComment.substr(2)) + "' line)");
+  }
+  if (r.chunks > 0) {
+    r.partial.report.dataset = parse_calibration_dataset(text.substr(0, r.bytes), source);
+  }
+  const std::size_t rows = r.partial.report.dataset.samples.size();
+  r.partial.report.reasons.assign(rows, "");
+  for (auto& [row, reason] : failed) {
+    if (row < rows) r.partial.report.reasons[row] = reason;
+  }
+  // Servo fits of chunks after the last finished one are dropped with them.
+  if (r.chunks == 0) r.partial.servo.clear();
+  return r;
 }
 
 }  // namespace
@@ -105,7 +283,18 @@ void register_calibrate(CLI::App& app) {
   cmd->add_option("--poses", a->poses,
                   "Run these poses (CSV q1_deg..q6_deg, as --list-poses writes) instead of the "
                   "grid");
-  cmd->add_option("-o,--output", a->output, "Dataset CSV (default: stdout)");
+  cmd->add_option("-o,--output", a->output,
+                  "Dataset CSV (default: stdout). A run on the twin journals its finished stops "
+                  "in OUTPUT.partial as it goes, written atomically to OUTPUT at the end");
+  cmd->add_option("--chunk-poses", a->chunk_poses,
+                  "Poses per simulated motion, each started at rest at the pose before it: the "
+                  "unit of parallel work and of the journal (the stops depend on it, not on "
+                  "--threads)")
+      ->capture_default_str()
+      ->check(CLI::Range(std::size_t{1}, std::size_t{100000}));
+  cmd->add_flag("--resume", a->resume,
+                "Continue the interrupted run journaled in OUTPUT.partial (same options): "
+                "its finished stops are kept, the rest are run");
   cmd->callback([a, cmd] {
     const auto t0 = std::chrono::steady_clock::now();
     // Options of the twin run have no effect on a recorded log, nor the run's on a listing.
@@ -116,11 +305,13 @@ void register_calibrate(CLI::App& app) {
     };
     if (!a->log.empty()) {
       refuse({"--robot", "--nominal", "--grid", "--threads", "--seed", "--command-rate-hz",
-              "--accel-rate-hz", "--settle-s", "--excitation-deg", "--list-poses", "--poses"},
+              "--accel-rate-hz", "--settle-s", "--excitation-deg", "--list-poses", "--poses",
+              "--resume", "--chunk-poses"},
              "applies to a run on the twin, not to a recorded --log");
     } else if (a->list_poses) {
-      refuse({"--threads", "--seed", "--command-rate-hz", "--accel-rate-hz", "--settle-s"},
-             "applies to a run on the twin; --list-poses only lists the poses");
+      refuse(
+          {"--threads", "--seed", "--command-rate-hz", "--accel-rate-hz", "--settle-s", "--resume"},
+          "applies to a run on the twin; --list-poses only lists the poses");
       refuse({"--nominal"},
              "is the plan of a run on the twin; --list-poses plans from --robot (give the "
              "nominal description as --robot)");
@@ -186,9 +377,59 @@ void register_calibrate(CLI::App& app) {
       options.accel_rate_hz = a->accel_rate_hz;
       options.settle_s = a->settle_s;
       options.excitation_deg = a->excitation_deg;
+      options.chunk_poses = a->chunk_poses;
       if (!a->nominal.empty()) options.planning = read_robot_description(a->nominal);
-      if (isatty(STDERR_FILENO)) options.progress = draw_progress;
-      report = run_calibration_on_twin(robot, poses, options);
+      options.progress = stderr_progress("settle calibrate", "stops");
+      std::error_code ec;
+      const auto output_status = std::filesystem::status(a->output, ec);
+      const bool to_file = !a->output.empty() && a->output != "-" &&
+                           (!std::filesystem::exists(output_status) ||
+                            std::filesystem::is_regular_file(output_status));
+      if (a->resume && !to_file) {
+        throw InvalidArgument("--resume continues a run journaled next to its -o file; give -o");
+      }
+      if (!to_file) {
+        report = run_calibration_on_twin(robot, poses, options);
+      } else {
+        const std::filesystem::path jpath = journal_path(a->output);
+        const std::string line = run_line(*a, options, poses.size());
+        const std::size_t chunk_count = calibration_chunks(poses.size(), options).size();
+        std::size_t first_row = 0;
+        bool keep = false;
+        if (std::filesystem::exists(jpath, ec)) {
+          if (!a->resume) {
+            throw InvalidArgument(jpath.string() +
+                                  " holds an interrupted run: continue it with --resume, or "
+                                  "delete it to start over");
+          }
+          Resumed r = read_journal(jpath, line);
+          std::filesystem::resize_file(jpath, r.bytes, ec);
+          if (ec) throw IoError("cannot truncate '" + jpath.string() + "': " + ec.message());
+          keep = r.chunks > 0;
+          first_row = r.partial.report.dataset.samples.size();
+          std::cerr << "settle calibrate: resuming " << jpath.string() << ": " << r.chunks << " of "
+                    << chunk_count << " chunks (" << first_row << " stops) done\n";
+          if (keep) options.resume = std::move(r.partial);
+        } else if (a->resume) {
+          std::cerr << "settle calibrate: no " << jpath.string()
+                    << " to resume; running from the first stop\n";
+        }
+        Journal journal(jpath, keep);
+        if (!keep) {
+          journal.append(line + "\n" + format_calibration_dataset({}));
+        }
+        options.on_chunk = [&](const CalibrationChunkResult& c) {
+          journal.append(chunk_text(c, first_row, chunk_count));
+          first_row += c.part.dataset.samples.size();
+        };
+        report = run_calibration_on_twin(robot, poses, options);
+        write_output(a->output, format_calibration_dataset(report.dataset));
+        journal.remove();
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::cerr << summary(report, seconds);
+        return;
+      }
     }
     write_output(a->output, format_calibration_dataset(report.dataset));
     const double seconds =

@@ -330,7 +330,7 @@ void run_demo(const DemoArgs& args) {
   co.grid = CalibrationGrid::coarse;
   co.payloads_kg = args.quick ? std::vector<double>{0, 16} : std::vector<double>{0, 8, 16};
   co.threads = static_cast<unsigned>(threads);
-  co.progress = terminal_progress("calibrate");
+  co.progress = stderr_progress("calibrate", "stops");
   const auto tc0 = std::chrono::steady_clock::now();
   const CalibrationReport cal =
       run_calibration_on_twin(cr, plan_calibration_poses(nominal, co.grid, co.box), co);
@@ -645,7 +645,7 @@ void run_demo(const DemoArgs& args) {
   eo.threads = threads;
   eo.move.record_s = args.quick ? 1.5 : 4.0;
   eo.move.keep_trace = false;
-  eo.progress = terminal_progress("evaluate");
+  eo.progress = stderr_progress("evaluate", "moves");
   eo.modes = 1;
   say("-- quadratic model, shapers for its one mode --\n");
   const EvaluationResult ev = evaluate("cr16", model, eo);

@@ -59,15 +59,6 @@ nlohmann::ordered_json deg_array(const std::vector<double>& rad) {
 
 }  // namespace
 
-std::function<void(std::size_t, std::size_t)> terminal_progress(std::string label) {
-  if (!isatty(STDERR_FILENO)) return {};
-  return [label](std::size_t done, std::size_t total) {
-    std::fprintf(stderr, "\r  %s: %zu/%zu%s", label.c_str(), done, total,
-                 done == total ? "\n" : "");
-    std::fflush(stderr);
-  };
-}
-
 std::string evaluation_text(const EvaluationResult& r) {
   const auto& names = r.names;
   std::string out =
@@ -257,7 +248,7 @@ void register_evaluate(CLI::App& app) {
       m.shaper = parse_shaper_kind(name);
       o.commands.push_back(m);
     }
-    o.progress = terminal_progress("evaluate");
+    o.progress = stderr_progress("evaluate", "moves");
     const EvaluationResult r = evaluate(args->robot, *file.model, o);
     write_output(
         "", args->format == Format::json ? evaluation_json(r).dump(2) + "\n" : evaluation_text(r));

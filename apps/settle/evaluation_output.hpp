@@ -18,7 +18,4 @@ std::string evaluation_text(const EvaluationResult& result);
 /// "payload_kg", "predicted", "truth", "runs": {name: {...metrics}}}]}.
 nlohmann::ordered_json evaluation_json(const EvaluationResult& result);
 
-/// A progress callback printing "\r  label: done/total" to stderr when it is a terminal.
-std::function<void(std::size_t, std::size_t)> terminal_progress(std::string label);
-
 }  // namespace settle::cli

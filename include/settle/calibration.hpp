@@ -56,6 +56,49 @@ struct SafetyBox {
   friend bool operator==(const SafetyBox&, const SafetyBox&) = default;
 };
 
+/// A calibration run with the reason of every failed stop.
+struct CalibrationReport {
+  /// One sample per stop, in run order.
+  CalibrationDataset dataset;
+  /// reasons[i]: why sample i failed; empty for an identified sample. Same size as samples.
+  std::vector<std::string> reasons;
+  /// Counts of each distinct failure reason (its identify status name), sorted by name.
+  [[nodiscard]] std::vector<std::pair<std::string, std::size_t>> failure_counts() const;
+  friend bool operator==(const CalibrationReport&, const CalibrationReport&) = default;
+};
+
+/// One simulated chunk of a calibration run: poses [begin, end) at payload index `payload`
+/// (into CalibrationOptions::payloads_kg). Run order is every chunk of the first payload, then
+/// of the next.
+struct CalibrationChunkSpan {
+  std::size_t payload = 0;
+  std::size_t begin = 0;
+  std::size_t end = 0;
+  friend bool operator==(const CalibrationChunkSpan&, const CalibrationChunkSpan&) = default;
+};
+
+/// A finished chunk, as CalibrationOptions::on_chunk receives it.
+struct CalibrationChunkResult {
+  /// Index of the chunk in run order.
+  std::size_t index = 0;
+  /// Its payload and poses.
+  CalibrationChunkSpan span;
+  /// Its stops' samples and reasons, in run order.
+  CalibrationReport part;
+  /// The payload's servo-lag fit, on the payload's first chunk when fit_servo is set.
+  std::optional<ServoEstimate> servo;
+};
+
+/// What an interrupted run measured, to continue it (CalibrationOptions::resume).
+struct CalibrationPartial {
+  /// The samples and reasons of the run's first chunks, in run order: a whole number of
+  /// chunks (calibration_chunks()), their payloads and poses those of the plan.
+  CalibrationReport report;
+  /// Per payload index: the servo fit of that payload's first chunk, where it was measured.
+  /// May be shorter than payloads_kg.
+  std::vector<std::optional<ServoEstimate>> servo;
+};
+
 /// Settings of a calibration run on the twin.
 struct CalibrationOptions {
   /// Grid planned by the CLI (calibrate_on_twin(robot, options) plans it).
@@ -75,6 +118,16 @@ struct CalibrationOptions {
   /// Called after each chunk with (stops done, stops total), from worker threads but never
   /// concurrently. May be empty.
   std::function<void(std::size_t done, std::size_t total)> progress;
+  /// Called with each finished chunk, in run order whatever the thread count (a chunk that
+  /// finishes early waits for the ones before it), from worker threads but never concurrently:
+  /// where a long run writes its results as it goes. An exception it throws ends the run with
+  /// that exception. May be empty.
+  std::function<void(const CalibrationChunkResult&)> on_chunk;
+  /// An interrupted run to continue: its chunks are not run again, and the report holds them
+  /// followed by the rest, bit-identical to a run that was never interrupted (each chunk has
+  /// its own noise seed and starts from the pose before it). Throws InvalidData when it is not
+  /// a whole number of chunks of this plan.
+  std::optional<CalibrationPartial> resume;
   /// Fraction of each motor's maximum speed the moves use, in (0, 1]. The acceleration
   /// reaches that speed in 0.25 s and the jerk that acceleration in 0.05 s (cr16_limits()'s
   /// ratios), which excites the first mode at every stop.
@@ -108,6 +161,11 @@ struct CalibrationOptions {
   void validate() const;
 };
 
+/// The chunks a run of `pose_count` poses at every payload of `options` is split into, in run
+/// order (CalibrationOptions::chunk_poses poses each, the last of each payload shorter).
+std::vector<CalibrationChunkSpan> calibration_chunks(std::size_t pose_count,
+                                                     const CalibrationOptions& options);
+
 /// The planned grid with the safety box used to filter it.
 std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& robot,
                                                         CalibrationGrid grid, const SafetyBox& box);
@@ -119,17 +177,6 @@ std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& 
 /// InvalidData for a robot that is not six-axis.
 std::vector<std::vector<double>> plan_calibration_poses(const RobotDescription& robot,
                                                         CalibrationGrid grid);
-
-/// A calibration run with the reason of every failed stop.
-struct CalibrationReport {
-  /// One sample per stop, in run order.
-  CalibrationDataset dataset;
-  /// reasons[i]: why sample i failed; empty for an identified sample. Same size as samples.
-  std::vector<std::string> reasons;
-  /// Counts of each distinct failure reason (its identify status name), sorted by name.
-  [[nodiscard]] std::vector<std::pair<std::string, std::size_t>> failure_counts() const;
-  friend bool operator==(const CalibrationReport&, const CalibrationReport&) = default;
-};
 
 /// The commanded motion of one chunk: a rest-to-rest S-curve path from `start_rad` through
 /// every pose, each approached from its excitation pre-pose (excitation_pose()), resting
