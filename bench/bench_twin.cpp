@@ -15,9 +15,12 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 // Steps a twin through one simulated second per iteration while J2 and J3 (or the rig's motor)
 // swing sinusoidally, so the elastic joints vibrate and cross the stiffness law's segments.
 void run_twin(benchmark::State& state, const char* robot_name, double payload_kg,
-              double command_rate_hz, double accel_rate_hz) {
+              double command_rate_hz, double accel_rate_hz, bool every_stage = false,
+              double max_step_s = settle::TwinConfig{}.max_step_s) {
   const settle::Robot robot = settle::load_robot(robot_name, payload_kg);
   settle::TwinConfig config;
+  config.rigid_terms_every_stage = every_stage;
+  config.max_step_s = max_step_s;
   config.command_rate_hz = command_rate_hz;
   config.accelerometer.sample_rate_hz = accel_rate_hz;
   std::vector<double> pose = robot.description().home_rad;
@@ -73,6 +76,16 @@ void BM_modes_cr16(benchmark::State& state) {
 
 // One body, one line per case: robot, payload [kg], command rate [Hz], accelerometer rate [Hz].
 BENCHMARK_CAPTURE(run_twin, cr16_16kg_500Hz, "cr16", 16, 500, 26667)->Unit(benchmark::kMillisecond);
+// Side by side: plain RK4 (MuJoCo's rigid-body terms at every stage) at the same 1 ms cap, and
+// as the twin ran before (plain RK4, 0.5 ms cap).
+BENCHMARK_CAPTURE(run_twin, cr16_16kg_500Hz_every_stage, "cr16", 16, 500, 26667, true)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_16kg_500Hz_every_stage_0_5ms, "cr16", 16, 500, 26667, true, 5e-4)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_0kg_500Hz_every_stage, "cr16", 0, 500, 26667, true)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, rig_500Hz_every_stage_0_5ms, "rig", 0, 500, 26667, true, 5e-4)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_twin, cr16_16kg_33Hz, "cr16", 16, 33, 26667)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_twin, cr16_16kg_125Hz, "cr16", 16, 125, 26667)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_twin, cr16_16kg_1kHz, "cr16", 16, 1000, 26667)->Unit(benchmark::kMillisecond);

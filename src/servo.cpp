@@ -43,16 +43,22 @@ double cost(const Problem& p, double omega, bool linear, std::size_t from, std::
     const std::vector<double>& enc = *p.enc[j];
     double x = enc[0], v = 0.0;
     double r_prev = reference(p, j, 0, linear);
+    // e^(−ωh) of the last interval: a log at a fixed rate has (nearly) one h, so the
+    // exponential is computed once, not per sample.
+    double h_last = -1.0, decay = 0.0;
     for (std::size_t i = 0; i < p.end; ++i) {
       if (i > 0) {
         // Exact step of x'' + 2ωx' + ω²x = ω² r for r linear over the interval.
         const double h = p.t[i] - p.t[i - 1];
+        if (std::abs(h - h_last) > 1e-12 * h) {
+          h_last = h;
+          decay = std::exp(-omega * h);
+        }
         const double r_now = reference(p, j, i, linear);
         const double s = (r_now - r_prev) / h;
         const double e0 = x - (r_prev - 2.0 * s / omega);
         const double de0 = v - s;
         const double c = de0 + omega * e0;
-        const double decay = std::exp(-omega * h);
         x = r_prev + s * h - 2.0 * s / omega + (e0 + c * h) * decay;
         v = s + (de0 - omega * c * h) * decay;
         r_prev = r_now;

@@ -65,8 +65,8 @@ void TwinConfig::validate() const {
           "command rate " + format_number(command_rate_hz) + " Hz must be in [1, 10000]");
   require(finite_in(servo_bandwidth_hz, 0, 1e5),
           "servo bandwidth " + format_number(servo_bandwidth_hz) + " Hz must be in [0, 1e5]");
-  require(std::isfinite(max_step_s) && max_step_s > 0 && max_step_s <= 5e-4,
-          "maximum RK4 step " + format_number(max_step_s) + " s must be in (0, 5e-4]");
+  require(std::isfinite(max_step_s) && max_step_s > 0 && max_step_s <= 2e-3,
+          "maximum RK4 step " + format_number(max_step_s) + " s must be in (0, 2e-3]");
   require(finite_in(encoder_resolution_rad, 0, 1),
           "encoder resolution " + format_number(encoder_resolution_rad) + " rad must be in [0, 1]");
   accelerometer.validate();
@@ -77,7 +77,8 @@ std::string TwinConfig::to_string() const {
          ", CommandInterpolation::" + std::string(settle::to_string(interpolation)) + ", " +
          format_number(servo_bandwidth_hz) + ", " + format_number(max_step_s) + ", " +
          accelerometer.to_string() + ", " + format_number(encoder_resolution_rad) + ", " +
-         std::to_string(seed) + ", " + (drive_effects ? "true" : "false") + "}";
+         std::to_string(seed) + ", " + (drive_effects ? "true" : "false") + ", " +
+         (rigid_terms_every_stage ? "true" : "false") + "}";
 }
 
 namespace {
@@ -183,6 +184,13 @@ struct Twin::Impl {
 
   // State y = [q (nv), q̇ (nv), θ_motor (nm), θ̇_motor (nm)] and RK4 scratch.
   std::vector<double> y, k1, k2, k3, k4, ytmp;
+  // Rigid-body terms at the last four step ends (dense mass matrix nv×nv, then the bias
+  // forces nv), entry (newest − k) at index (rigid_head − k) mod 4; rigid_count valid entries.
+  std::vector<double> rigid_history;
+  std::size_t rigid_head = 0;
+  std::size_t rigid_count = 0;
+  // The extrapolated terms of the current stage: M's Cholesky factor (lower) and the bias.
+  std::vector<double> chol, bias_ext, rhs;
   // Reference: from `from` at the period start to `to` at its end (linear) or `to` (hold).
   std::vector<double> ref_from, ref_to, reference, motor_pos, motor_vel;
   std::vector<double> tau;
@@ -251,6 +259,86 @@ struct Twin::Impl {
 
   // Spring torques and the state derivative, using the current dynamics_stage().
   void derivative_stage(double t, const double* state, double* dstate) noexcept {
+    forces_stage(t, state, dstate, d->qfrc_bias, d->qfrc_smooth);
+    mj_solveM(m, d.get(), d->qacc, d->qfrc_smooth, 1);
+    for (std::size_t i = 0; i < nv; ++i) {
+      dstate[i] = state[nv + i];
+      dstate[nv + i] = d->qacc[i];
+    }
+  }
+
+  // The state derivative with the rigid-body terms extrapolated (extrapolate_rigid()) instead
+  // of evaluated: MuJoCo's data is not touched.
+  void derivative_extrapolated(double t, const double* state, double* dstate) noexcept {
+    forces_stage(t, state, dstate, bias_ext.data(), rhs.data());
+    // Forward and back substitution with the Cholesky factor L Lᵀ.
+    for (std::size_t i = 0; i < nv; ++i) {
+      double v = rhs[i];
+      for (std::size_t k = 0; k < i; ++k) v -= chol[i * nv + k] * rhs[k];
+      rhs[i] = v / chol[i * nv + i];
+    }
+    for (std::size_t i = nv; i-- > 0;) {
+      double v = rhs[i];
+      for (std::size_t k = i + 1; k < nv; ++k) v -= chol[k * nv + i] * rhs[k];
+      rhs[i] = v / chol[i * nv + i];
+    }
+    for (std::size_t i = 0; i < nv; ++i) {
+      dstate[i] = state[nv + i];
+      dstate[nv + i] = rhs[i];
+    }
+  }
+
+  // Records the rigid-body terms of the last full evaluation (d at a step end).
+  void push_rigid() noexcept {
+    rigid_head = (rigid_head + 1) % 4;
+    double* e = rigid_history.data() + rigid_head * (nv * nv + nv);
+    mj_fullM(m, e, d->qM);
+    std::copy_n(d->qfrc_bias, nv, e + nv * nv);
+    rigid_count = std::min<std::size_t>(rigid_count + 1, 4);
+  }
+
+  // The rigid-body terms at x steps after the newest entry, by the polynomial through the
+  // valid entries (cubic once four are there), into chol (factorised) and bias_ext. False if
+  // the extrapolated mass matrix is not positive definite (then the caller evaluates).
+  bool extrapolate_rigid(double x) noexcept {
+    const std::size_t n = rigid_count;
+    double w[4] = {1, 0, 0, 0};  // weight of entry newest − k
+    for (std::size_t k = 0; k < n; ++k) {
+      double l = 1.0;
+      for (std::size_t j = 0; j < n; ++j) {
+        if (j != k)
+          l *= (x + static_cast<double>(j)) / (static_cast<double>(j) - static_cast<double>(k));
+      }
+      w[k] = l;
+    }
+    const std::size_t size = nv * nv + nv;
+    for (std::size_t i = 0; i < nv * nv; ++i) chol[i] = 0.0;
+    for (std::size_t i = 0; i < nv; ++i) bias_ext[i] = 0.0;
+    for (std::size_t k = 0; k < std::max<std::size_t>(n, 1); ++k) {
+      const double* e = rigid_history.data() + ((rigid_head + 4 - k) % 4) * size;
+      for (std::size_t i = 0; i < nv * nv; ++i) chol[i] += w[k] * e[i];
+      for (std::size_t i = 0; i < nv; ++i) bias_ext[i] += w[k] * e[nv * nv + i];
+    }
+    // In-place Cholesky of the lower triangle.
+    for (std::size_t j = 0; j < nv; ++j) {
+      double djj = chol[j * nv + j];
+      for (std::size_t k = 0; k < j; ++k) djj -= chol[j * nv + k] * chol[j * nv + k];
+      if (!(djj > 0)) return false;
+      djj = std::sqrt(djj);
+      chol[j * nv + j] = djj;
+      for (std::size_t i = j + 1; i < nv; ++i) {
+        double v = chol[i * nv + j];
+        for (std::size_t k = 0; k < j; ++k) v -= chol[i * nv + k] * chol[j * nv + k];
+        chol[i * nv + j] = v / djj;
+      }
+    }
+    return true;
+  }
+
+  // Spring, damper, friction and hysteresis torques and the non-link part of the derivative;
+  // rhs = the link torques minus `bias`, which M q̈ must equal.
+  void forces_stage(double t, const double* state, double* dstate, const double* bias,
+                    double* rhs_out) noexcept {
     motors_at(t, state);
     for (std::size_t i = 0; i < nv; ++i) {
       const int j = spring_motor[i];
@@ -266,18 +354,13 @@ struct Twin::Impl {
       const double qdot = state[nv + i];
       const double friction =
           -e.coulomb_nm * std::tanh(qdot / e.friction_speed_rad_s) - e.viscous_nm_s_per_rad * qdot;
-      d->qfrc_smooth[i] = tau[i] + friction - d->qfrc_bias[i];
+      rhs_out[i] = tau[i] + friction - bias[i];
       if (e.hysteresis_nm > 0) {
         dstate[z_offset + i] =
             e.hysteresis_stiffness_nm_per_rad * (phidot - std::abs(phidot) * z / e.hysteresis_nm);
       } else if (z_offset > 0) {
         dstate[z_offset + i] = 0.0;
       }
-    }
-    mj_solveM(m, d.get(), d->qacc, d->qfrc_smooth, 1);
-    for (std::size_t i = 0; i < nv; ++i) {
-      dstate[i] = state[nv + i];
-      dstate[nv + i] = d->qacc[i];
     }
     for (std::size_t j = 0; j < nm; ++j) {
       if (omega_servo > 0) {
@@ -405,6 +488,10 @@ Twin::Twin(const Robot& robot, const TwinConfig& config, std::span<const double>
   s.z_offset = hysteresis ? 2 * s.nv + 2 * s.nm : 0;
   const std::size_t n = 2 * s.nv + 2 * s.nm + (hysteresis ? s.nv : 0);
   for (auto* v : {&s.y, &s.k1, &s.k2, &s.k3, &s.k4, &s.ytmp}) v->assign(n, 0.0);
+  s.rigid_history.assign(4 * (s.nv * s.nv + s.nv), 0.0);
+  s.chol.assign(s.nv * s.nv, 0.0);
+  s.bias_ext.assign(s.nv, 0.0);
+  s.rhs.assign(s.nv, 0.0);
   s.ref_from.assign(pose.begin(), pose.end());
   s.ref_to = s.ref_from;
   s.motor_pos = s.ref_from;
@@ -477,6 +564,7 @@ Twin::Twin(const Robot& robot, const TwinConfig& config, std::span<const double>
   s.derivative(0.0, s.y.data(), s.k1.data());
   s.record_frame();
   s.fill_history();  // at rest: the past was the same as now
+  s.push_rigid();
 }
 
 Twin::~Twin() = default;
@@ -506,15 +594,27 @@ StepStatus Twin::step(std::span<const double> setpoint) noexcept {
   // k1 at the period start: the link dynamics are those of the last evaluation (same state),
   // only the reference changed, so re-solving with the new spring torques suffices.
   s.derivative_stage(t0, s.y.data(), s.k1.data());
+  const bool extrapolate = !s.config.rigid_terms_every_stage;
+  // An inner stage: the rigid-body terms extrapolated to it, or MuJoCo's own when so
+  // configured or when the extrapolated mass matrix is not positive definite.
+  auto inner = [&s](double t, bool extrapolated, const double* state, double* dstate) noexcept {
+    if (extrapolated) {
+      s.derivative_extrapolated(t, state, dstate);
+    } else {
+      s.derivative(t, state, dstate);
+    }
+  };
   for (int sub = 0; sub < s.substeps; ++sub) {
     const double t = t0 + s.h * sub;
     const double h = s.h;
+    const bool mid = extrapolate && s.extrapolate_rigid(0.5);
     for (std::size_t i = 0; i < n; ++i) s.ytmp[i] = s.y[i] + 0.5 * h * s.k1[i];
-    s.derivative(t + 0.5 * h, s.ytmp.data(), s.k2.data());
+    inner(t + 0.5 * h, mid, s.ytmp.data(), s.k2.data());
     for (std::size_t i = 0; i < n; ++i) s.ytmp[i] = s.y[i] + 0.5 * h * s.k2[i];
-    s.derivative(t + 0.5 * h, s.ytmp.data(), s.k3.data());
+    inner(t + 0.5 * h, mid, s.ytmp.data(), s.k3.data());
+    const bool end = extrapolate && s.extrapolate_rigid(1.0);
     for (std::size_t i = 0; i < n; ++i) s.ytmp[i] = s.y[i] + h * s.k3[i];
-    s.derivative(t + h, s.ytmp.data(), s.k4.data());
+    inner(t + h, end, s.ytmp.data(), s.k4.data());
     for (std::size_t i = 0; i < n; ++i) {
       s.y[i] += h / 6.0 * (s.k1[i] + 2.0 * s.k2[i] + 2.0 * s.k3[i] + s.k4[i]);
     }
@@ -528,6 +628,7 @@ StepStatus Twin::step(std::span<const double> setpoint) noexcept {
     const double t_end = t0 + s.h * (sub + 1);
     s.derivative(t_end, s.y.data(), s.k1.data());
     s.record_frame();
+    s.push_rigid();
     s.emit_samples(t_end);
   }
   ++s.period_count;
@@ -597,6 +698,8 @@ void Twin::set_link_state(std::span<const double> q, std::span<const double> v) 
   s.derivative(s.period_start(), s.y.data(), s.k1.data());
   s.record_frame();
   s.fill_history();
+  s.rigid_count = 0;  // the state jumped: no past to extrapolate from
+  s.push_rigid();
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cmath>
 #include <complex>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <new>
@@ -287,7 +288,8 @@ namespace {
 
 // Energy drift over 1 s of free vibration without damping, motors held, at a given RK4 step;
 // `linear` replaces the piecewise stiffness law by its stiffest segment.
-double energy_drift(double max_step_s, bool linear, double* vibration_energy) {
+double energy_drift(double max_step_s, bool linear, double* vibration_energy,
+                    bool every_stage = false) {
   RobotDescription d = read_robot_description("cr16");
   d.damping_beta_s = 0;
   if (linear) {
@@ -300,6 +302,7 @@ double energy_drift(double max_step_s, bool linear, double* vibration_energy) {
   TwinConfig c = quiet_config(1000, 1000);
   c.servo_bandwidth_hz = 0;
   c.max_step_s = max_step_s;
+  c.rigid_terms_every_stage = every_stage;
   const std::vector<double> pose = deg({0, -30, 90, 0, 120, 0});
   Twin twin(robot, c, pose);
   const double e_rest = twin.energy_j();
@@ -337,6 +340,50 @@ TEST(TwinPhysics, EnergyIsConservedWithoutDamping) {
   const double drift_pw_fine = energy_drift(1.25e-4, false, &e_vib_fine);
   EXPECT_LT(drift_pw, 1e-2 * e_vib);
   EXPECT_LT(drift_pw_fine, drift_pw / 10) << drift_pw << " -> " << drift_pw_fine;
+  // Plain RK4 (rigid-body terms at every stage), which the default scheme must not fall
+  // behind by more than its own error.
+  const double drift_plain = energy_drift(5e-4, true, &e_vib, true);
+  const double drift_plain_fine = energy_drift(1.25e-4, true, &e_vib_fine, true);
+  std::printf("energy drift, linear springs: %.3g -> %.3g J (plain RK4 %.3g -> %.3g J) of %.3g J\n",
+              drift, drift_fine, drift_plain, drift_plain_fine, e_vib);
+  EXPECT_LT(drift, 2 * drift_plain);
+  EXPECT_LT(drift_fine, 2 * drift_plain_fine);
+}
+
+TEST(TwinPhysics, ExtrapolatedRigidTermsMatchPlainRk4) {
+  // The default scheme evaluates MuJoCo's mass matrix and bias forces once per step and
+  // extrapolates them to the inner RK4 stages; plain RK4 evaluates them at every stage. On a
+  // fast 16 kg move with the catalog's piecewise law and the drive effects on, the two
+  // accelerometer traces agree to a small fraction of the signal, and the difference shrinks
+  // at fourth order with the step (measured: 1.1e-6 of the peak at 0.5 ms, 5.4e-9 at 0.125 ms:
+  // far below RK4's own error, see the energy drift above).
+  const RobotDescription d = read_robot_description("cr16");
+  const Robot robot(d, default_payload(d, 16));
+  const std::vector<double> a = deg({0, 0, 90, 0, 90, 0}), b = deg({30, -20, 70, 20, 60, 30});
+  const JointCommand cmd = move(a, b, 0.6, 1000);
+  auto trace = [&](bool every_stage, double step_s) {
+    TwinConfig c = quiet_config(1000, 2000);
+    c.drive_effects = true;
+    c.max_step_s = step_s;
+    c.rigid_terms_every_stage = every_stage;
+    return simulate(robot, c, cmd, 0.4).acc_mps2;
+  };
+  auto difference = [&](double step_s) {
+    const auto x = trace(false, step_s), y = trace(true, step_s);
+    double diff = 0, peak = 0;
+    for (std::size_t ax = 0; ax < 3; ++ax) {
+      for (std::size_t i = 0; i < x[ax].size(); ++i) {
+        diff = std::max(diff, std::abs(x[ax][i] - y[ax][i]));
+        peak = std::max(peak, std::abs(y[ax][i] - y[ax][0]));
+      }
+    }
+    return diff / peak;
+  };
+  const double coarse = difference(5e-4), fine = difference(1.25e-4);
+  std::printf("extrapolated vs plain RK4: %.3g of the peak at 0.5 ms, %.3g at 0.125 ms\n", coarse,
+              fine);
+  EXPECT_LT(coarse, 1e-5);
+  EXPECT_LT(fine, coarse / 50);
 }
 
 TEST(TwinPhysics, AccelerometerIsTheSecondDerivativeOfTheSensorPosition) {
@@ -442,11 +489,12 @@ TEST(TwinController, StatusReportsClampedAndRejectedSetpoints) {
 }
 
 TEST(TwinController, StepSizeFollowsTheStiffestMode) {
-  // With 16 kg every mode is slow enough for the 0.5 ms cap; unloaded, the wrist roll's
+  // With 16 kg every mode is slow enough for the 1 ms cap; unloaded, the wrist roll's
   // torsion (link 6 alone on a 2e4 Nm/rad spring) needs a smaller step.
   const std::vector<double> home = deg({0, 0, 90, 0, 90, 0});
   Twin loaded(load_robot("cr16", 16), quiet_config(500, 1000), home);
-  EXPECT_DOUBLE_EQ(loaded.step_s(), 5e-4);
+  EXPECT_DOUBLE_EQ(loaded.step_s(), TwinConfig{}.max_step_s);
+  EXPECT_DOUBLE_EQ(loaded.step_s(), 1e-3);
   Twin empty(load_robot("cr16", 0), quiet_config(500, 1000), home);
   EXPECT_LT(empty.step_s(), 5e-4);
 }
@@ -676,7 +724,7 @@ TEST(TwinSimulate, BadInputIsRejected) {
   };
   bad([](TwinConfig& b) { b.command_rate_hz = 0; });
   bad([](TwinConfig& b) { b.command_rate_hz = NAN; });
-  bad([](TwinConfig& b) { b.max_step_s = 1e-3; });
+  bad([](TwinConfig& b) { b.max_step_s = 2.5e-3; });
   bad([](TwinConfig& b) { b.servo_bandwidth_hz = -1; });
   bad([](TwinConfig& b) { b.accelerometer.sample_rate_hz = 0; });
   bad([](TwinConfig& b) { b.accelerometer.range_mps2 = -1; });

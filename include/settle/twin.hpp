@@ -21,11 +21,18 @@
 /// critically damped second-order servo filter of bandwidth servo_bandwidth_hz (0: the motor
 /// is the reference).
 ///
-/// Integration. Classic RK4 on (q, q̇, θ_motor, θ̇_motor) with MuJoCo's CRB mass matrix and RNE
-/// bias forces at every stage; the step divides the command period evenly and is at most
-/// max_step_s, smaller when the stiffest mode needs it (RK4's stability bound on the
-/// linearisation at the start pose, with a 0.7 margin). Sensor values are interpolated to the
-/// sample instants by a causal cubic through the last four steps.
+/// Integration. Classic RK4 on (q, q̇, θ_motor, θ̇_motor); the step divides the command period
+/// evenly and is at most max_step_s, smaller when the stiffest mode needs it (RK4's stability
+/// bound on the linearisation at the start pose, with a 0.7 margin). MuJoCo's rigid-body terms
+/// (CRB mass matrix, RNE bias forces: gravity, Coriolis, centrifugal) are evaluated exactly at
+/// every step's end, where the sensors are read; at the three inner stages they are
+/// extrapolated in time by the cubic through the last four step ends (TwinConfig::
+/// rigid_terms_every_stage evaluates them at every stage instead). The springs, dampers,
+/// friction, hysteresis and servo — the fast dynamics — are evaluated exactly at every stage.
+/// The extrapolation error is O(h⁴) in the slowly varying rigid terms, so the scheme keeps
+/// RK4's fourth order while it runs MuJoCo's pipeline once per step instead of four times.
+/// Sensor values are interpolated to the sample instants by a causal cubic through the last
+/// four steps.
 
 #include <array>
 #include <cstddef>
@@ -74,8 +81,10 @@ struct TwinConfig {
   CommandInterpolation interpolation = CommandInterpolation::linear;
   /// Bandwidth of the motor's position servo [Hz], ≥ 0; 0 makes the motor the reference.
   double servo_bandwidth_hz = 40.0;
-  /// Largest RK4 step [s], in (0, 5e-4].
-  double max_step_s = 5e-4;
+  /// Largest RK4 step [s], in (0, 2e-3]. At 1 ms the accelerometer trace of a fast 0.6 s move
+  /// differs from a 16× finer step's by less than a fifth of the default sensor's noise
+  /// (docs/twin.md, "Speed").
+  double max_step_s = 1e-3;
   /// The TCP accelerometer.
   AccelerometerConfig accelerometer;
   /// Motor encoder resolution [rad], ≥ 0 (0: exact). Default 2π/2²⁰ (a 20-bit encoder on the
@@ -87,6 +96,10 @@ struct TwinConfig {
   /// the description has them. On by default: every score of a fitted model is taken on the
   /// twin with the effects the model does not describe.
   bool drive_effects = true;
+  /// Evaluate MuJoCo's mass matrix and bias forces at every RK4 stage (the plain RK4 the
+  /// default scheme is checked against; 2–3× slower) instead of extrapolating them at the
+  /// inner stages.
+  bool rigid_terms_every_stage = false;
 
   /// Throws InvalidArgument naming the field and its allowed range.
   void validate() const;
