@@ -12,6 +12,7 @@
 #include <sstream>
 #include <thread>
 
+#include "parallel.hpp"
 #include "settle/error.hpp"
 #include "settle/trajectory.hpp"
 
@@ -435,64 +436,47 @@ CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
     }
   }
   const std::size_t total = poses_rad.size() * robots.size();
-  std::atomic<std::size_t> next{skip};
   std::size_t done = options.resume ? options.resume->report.dataset.samples.size() : 0;
   // Chunks finished but not yet handed to on_chunk, which takes them in run order.
   std::vector<char> finished(chunks.size(), 0);
   std::size_t next_emit = skip;
   std::mutex mutex;
-  std::exception_ptr failure;
-  auto worker = [&] {
-    for (std::size_t c; (c = next.fetch_add(1)) < chunks.size();) {
-      try {
-        const CalibrationChunkSpan& k = chunks[c];
-        const Robot& r = robots[k.payload];
-        // The first chunk starts from its second pose (a neighbour inside the box), so that
-        // its first stop too ends a move; the others from the pose before them.
-        std::vector<double> start = k.begin > 0            ? poses_rad[k.begin - 1]
-                                    : poses_rad.size() > 1 ? poses_rad[1]
-                                                           : poses_rad[0];
-        if (poses_rad.size() == 1) {
-          start[1] += start[1] - 15 * kDeg >= r.limits()[1].lower_rad ? -15 * kDeg : 15 * kDeg;
-        }
-        const std::span<const std::vector<double>> span(poses_rad.data() + k.begin,
-                                                        k.end - k.begin);
-        const JointCommand command = calibration_command(planners[k.payload], start, span, options);
-        const std::uint64_t seed = options.seed + 1000 * k.payload + k.begin / options.chunk_poses;
-        const SimulationLog log = simulate(r, calibration_twin_config(options, seed), command,
-                                           options.settle_s, "calibration motion");
-        const std::vector<std::vector<double>> acc(log.acc_mps2.begin(), log.acc_mps2.end());
-        results[c] = extract_calibration(log.time_s, log.command_rad, acc,
-                                         options.payloads_kg[k.payload], options.identify);
-        if (options.fit_servo && k.begin == 0) {
-          servo[k.payload] = estimate_servo(log.time_s, log.command_rad, log.encoder_rad);
-        }
-        std::lock_guard lock(mutex);
-        if (failure) break;
-        done += k.end - k.begin;
-        finished[c] = 1;
-        for (; next_emit < chunks.size() && finished[next_emit]; ++next_emit) {
-          if (!options.on_chunk) continue;
-          const CalibrationChunkSpan& e = chunks[next_emit];
-          const bool first = options.fit_servo && e.begin == 0;
-          options.on_chunk({next_emit, e, results[next_emit],
-                            first ? servo[e.payload] : std::optional<ServoEstimate>{}});
-        }
-        if (options.progress) options.progress(done, total);
-      } catch (...) {
-        std::lock_guard lock(mutex);
-        if (!failure) failure = std::current_exception();
-        next.store(chunks.size());
-      }
+  const std::size_t todo = chunks.size() - skip;
+  detail::parallel_for(todo, detail::thread_count(options.threads), [&](std::size_t i) {
+    const std::size_t c = skip + i;
+    const CalibrationChunkSpan& k = chunks[c];
+    const Robot& r = robots[k.payload];
+    // The first chunk starts from its second pose (a neighbour inside the box), so that its
+    // first stop too ends a move; the others from the pose before them.
+    std::vector<double> start = k.begin > 0            ? poses_rad[k.begin - 1]
+                                : poses_rad.size() > 1 ? poses_rad[1]
+                                                       : poses_rad[0];
+    if (poses_rad.size() == 1) {
+      start[1] += start[1] - 15 * kDeg >= r.limits()[1].lower_rad ? -15 * kDeg : 15 * kDeg;
     }
-  };
-  unsigned threads = options.threads != 0 ? options.threads : std::thread::hardware_concurrency();
-  threads = std::clamp<unsigned>(threads, 1, static_cast<unsigned>(chunks.size()));
-  std::vector<std::thread> pool;
-  for (unsigned i = 1; i < threads; ++i) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
-  if (failure) std::rethrow_exception(failure);
+    const std::span<const std::vector<double>> span(poses_rad.data() + k.begin, k.end - k.begin);
+    const JointCommand command = calibration_command(planners[k.payload], start, span, options);
+    const std::uint64_t seed = options.seed + 1000 * k.payload + k.begin / options.chunk_poses;
+    const SimulationLog log = simulate(r, calibration_twin_config(options, seed), command,
+                                       options.settle_s, "calibration motion");
+    const std::vector<std::vector<double>> acc(log.acc_mps2.begin(), log.acc_mps2.end());
+    results[c] = extract_calibration(log.time_s, log.command_rad, acc,
+                                     options.payloads_kg[k.payload], options.identify);
+    if (options.fit_servo && k.begin == 0) {
+      servo[k.payload] = estimate_servo(log.time_s, log.command_rad, log.encoder_rad);
+    }
+    const std::lock_guard lock(mutex);
+    done += k.end - k.begin;
+    finished[c] = 1;
+    for (; next_emit < chunks.size() && finished[next_emit]; ++next_emit) {
+      if (!options.on_chunk) continue;
+      const CalibrationChunkSpan& e = chunks[next_emit];
+      const bool first = options.fit_servo && e.begin == 0;
+      options.on_chunk({next_emit, e, results[next_emit],
+                        first ? servo[e.payload] : std::optional<ServoEstimate>{}});
+    }
+    if (options.progress) options.progress(done, total);
+  });
   CalibrationReport all;
   if (options.resume) all = options.resume->report;
   for (std::size_t c = skip; c < results.size(); ++c) {

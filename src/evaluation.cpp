@@ -13,6 +13,7 @@
 #include <sstream>
 #include <thread>
 
+#include "parallel.hpp"
 #include "settle/error.hpp"
 #include "settle/physics_model.hpp"
 #include "settle/twin.hpp"
@@ -379,15 +380,6 @@ void EvaluationOptions::validate() const {
   move.validate();
 }
 
-double percentile(std::vector<double> values, double fraction) {
-  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(values.begin(), values.end());
-  const double pos = std::clamp(fraction, 0.0, 1.0) * static_cast<double>(values.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(pos));
-  const std::size_t hi = std::min(lo + 1, values.size() - 1);
-  return values[lo] + (pos - static_cast<double>(lo)) * (values[hi] - values[lo]);
-}
-
 EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
                           const EvaluationOptions& options) {
   options.validate();
@@ -451,14 +443,11 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
     c.move.payload_kg = options.payload_min_kg + unit(rng) * (max_kg - options.payload_min_kg);
   }
 
-  std::atomic<std::size_t> next{0}, done{0};
+  std::size_t done = 0;
   std::mutex mutex;
-  std::exception_ptr failure;
-  auto worker = [&] {
-    for (;;) {
-      const std::size_t i = next.fetch_add(1);
-      if (i >= result.cases.size()) return;
-      try {
+  detail::parallel_for(
+      result.cases.size(), detail::thread_count(static_cast<unsigned>(options.threads)),
+      [&](std::size_t i) {
         EvaluationCase& c = result.cases[i];
         const Robot robot(description, default_payload(description, c.move.payload_kg));
         JointPose target{};
@@ -480,25 +469,10 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
                                                 options.servo_bandwidth_hz));
           }
         }
-      } catch (...) {
         const std::lock_guard lock(mutex);
-        if (!failure) failure = std::current_exception();
-        next = result.cases.size();
-        return;
-      }
-      const std::size_t d = ++done;
-      if (options.progress) {
-        const std::lock_guard lock(mutex);
-        options.progress(d, result.cases.size());
-      }
-    }
-  };
-  std::size_t threads = options.threads ? options.threads : std::thread::hardware_concurrency();
-  threads = std::clamp<std::size_t>(threads, 1, result.cases.size());
-  std::vector<std::thread> pool;
-  for (std::size_t k = 0; k < threads; ++k) pool.emplace_back(worker);
-  for (std::thread& t : pool) t.join();
-  if (failure) std::rethrow_exception(failure);
+        ++done;
+        if (options.progress) options.progress(done, result.cases.size());
+      });
 
   std::vector<double> ferr;
   for (const EvaluationCase& c : result.cases)

@@ -13,6 +13,7 @@
 #include <span>
 #include <thread>
 
+#include "parallel.hpp"
 #include "settle/error.hpp"
 
 namespace settle {
@@ -59,27 +60,8 @@ std::string numbers(const std::vector<double>& values) {
 }
 
 // Runs f(0) … f(n − 1) over `threads` threads (the calling one included). f must not throw.
-template <class F>
-void parallel_for(std::size_t n, unsigned threads, F&& f) {
-  const std::size_t workers = std::min<std::size_t>(std::max(threads, 1u), n);
-  if (workers <= 1) {
-    for (std::size_t i = 0; i < n; ++i) f(i);
-    return;
-  }
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (std::size_t i = next.fetch_add(1); i < n; i = next.fetch_add(1)) f(i);
-  };
-  std::vector<std::jthread> pool;
-  pool.reserve(workers - 1);
-  for (std::size_t t = 1; t < workers; ++t) pool.emplace_back(work);
-  work();
-}
-
-unsigned thread_count(unsigned requested) {
-  if (requested != 0) return requested;
-  return std::max(1u, std::thread::hardware_concurrency());
-}
+using detail::parallel_for;
+using detail::thread_count;
 
 // One query of the modal analysis: a pose at one of the distinct payloads.
 struct Query {

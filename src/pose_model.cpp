@@ -115,16 +115,6 @@ BackTransformed backward(TargetTransform t, double z, double z_std) {
   return {};
 }
 
-double percentile(std::vector<double> values, double p) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  // Linear interpolation between order statistics (Hyndman & Fan type 7, numpy's default).
-  const double h = p * static_cast<double>(values.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(h));
-  const std::size_t hi = std::min(lo + 1, values.size() - 1);
-  return values[lo] + (h - static_cast<double>(lo)) * (values[hi] - values[lo]);
-}
-
 // SplitMix64 (Steele, Lea & Flood 2014): fully specified, so the fold assignment of a seed is
 // the same with every standard library (std::shuffle's algorithm is not specified).
 struct SplitMix64 {
@@ -899,6 +889,16 @@ CrossValidationResult cross_validate(const CalibrationDataset& dataset,
   result.summary.seed = options.seed;
   result.summary.errors = summarise_prediction_errors(truth, result.predictions);
   return result;
+}
+
+double percentile(std::vector<double> values, double fraction) {
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(values.begin(), values.end());
+  // Linear interpolation between order statistics (Hyndman & Fan type 7, numpy's default).
+  const double h = std::clamp(fraction, 0.0, 1.0) * static_cast<double>(values.size() - 1);
+  const auto lo = static_cast<std::size_t>(std::floor(h));
+  const std::size_t hi = std::min(lo + 1, values.size() - 1);
+  return values[lo] + (h - static_cast<double>(lo)) * (values[hi] - values[lo]);
 }
 
 }  // namespace settle

@@ -295,7 +295,4 @@ struct EvaluationResult {
 EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
                           const EvaluationOptions& options = {});
 
-/// Median and P-th percentile (linear interpolation) of values; NaN for none.
-double percentile(std::vector<double> values, double fraction);
-
 }  // namespace settle

@@ -452,4 +452,9 @@ CrossValidationResult cross_validate(const CalibrationDataset& dataset,
                                      const PoseModelFitter& fitter,
                                      const CrossValidationOptions& options = {});
 
+/// The `fraction` quantile of `values` (0.5: the median), by linear interpolation between
+/// order statistics (Hyndman & Fan 1996, type 7; numpy's default); NaN for no values. The one
+/// quantile every settle statistic uses.
+double percentile(std::vector<double> values, double fraction);
+
 }  // namespace settle
