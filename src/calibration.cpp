@@ -9,7 +9,6 @@
 #include <map>
 #include <mutex>
 #include <numbers>
-#include <sstream>
 #include <thread>
 
 #include "parallel.hpp"
@@ -28,13 +27,6 @@ constexpr double kFirstModeDisplacementShare = 0.05;
 /// slipping, a disturbance), and the modes of a short stretch between those motions are not
 /// the stop's first mode (extract_calibration()).
 constexpr double kMinDecayShareOfRest = 0.5;
-
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
-}
 
 // One axis of the grid: `count` angles from `start_deg` in steps of `step_deg`.
 struct AxisGrid {
@@ -75,9 +67,10 @@ bool SafetyBox::contains(const std::array<double, 3>& p) const {
 }
 
 std::string SafetyBox::to_string() const {
-  return "settle::SafetyBox{{" + num(min_m[0]) + ", " + num(min_m[1]) + ", " + num(min_m[2]) +
-         "}, {" + num(max_m[0]) + ", " + num(max_m[1]) + ", " + num(max_m[2]) + "}, " +
-         num(min_radius_m) + "}";
+  return "settle::SafetyBox{{" + format_number(min_m[0]) + ", " + format_number(min_m[1]) + ", " +
+         format_number(min_m[2]) + "}, {" + format_number(max_m[0]) + ", " +
+         format_number(max_m[1]) + ", " + format_number(max_m[2]) + "}, " +
+         format_number(min_radius_m) + "}";
 }
 
 void CalibrationOptions::validate() const {
@@ -85,26 +78,28 @@ void CalibrationOptions::validate() const {
   if (payloads_kg.empty()) throw InvalidArgument("calibration: payloads_kg is empty");
   for (double p : payloads_kg) {
     if (!std::isfinite(p) || p < 0.0) {
-      throw InvalidArgument("calibration: payload " + num(p) + " kg must be finite and >= 0");
+      throw InvalidArgument("calibration: payload " + format_number(p) +
+                            " kg must be finite and >= 0");
     }
   }
   if (!in(command_rate_hz, 0.0, 10000.0)) {
-    throw InvalidArgument("calibration: command_rate_hz " + num(command_rate_hz) +
+    throw InvalidArgument("calibration: command_rate_hz " + format_number(command_rate_hz) +
                           " must be in (0, 10000]");
   }
   if (!in(accel_rate_hz, 0.0, 1e6)) {
-    throw InvalidArgument("calibration: accel_rate_hz " + num(accel_rate_hz) +
+    throw InvalidArgument("calibration: accel_rate_hz " + format_number(accel_rate_hz) +
                           " must be in (0, 1e6]");
   }
   if (!(std::isfinite(settle_s) && settle_s >= 0.2 && settle_s <= 60.0)) {
-    throw InvalidArgument("calibration: settle_s " + num(settle_s) + " must be in [0.2, 60]");
+    throw InvalidArgument("calibration: settle_s " + format_number(settle_s) +
+                          " must be in [0.2, 60]");
   }
   if (!in(speed_fraction, 0.0, 1.0)) {
-    throw InvalidArgument("calibration: speed_fraction " + num(speed_fraction) +
+    throw InvalidArgument("calibration: speed_fraction " + format_number(speed_fraction) +
                           " must be in (0, 1]");
   }
   if (!(std::isfinite(excitation_deg) && excitation_deg >= 0.0 && excitation_deg <= 30.0)) {
-    throw InvalidArgument("calibration: excitation_deg " + num(excitation_deg) +
+    throw InvalidArgument("calibration: excitation_deg " + format_number(excitation_deg) +
                           " must be in [0, 30]");
   }
   if (chunk_poses == 0) throw InvalidArgument("calibration: chunk_poses must be >= 1");
@@ -259,7 +254,7 @@ CalibrationReport extract_calibration(std::span<const double> time_s,
                       " joint commands; 6 are needed");
   }
   if (!std::isfinite(payload_kg) || payload_kg < 0.0) {
-    throw InvalidArgument("calibration log: payload " + num(payload_kg) +
+    throw InvalidArgument("calibration log: payload " + format_number(payload_kg) +
                           " kg must be finite and >= 0");
   }
   const std::vector<Stop> stops = find_stops(time_s, commands_rad);
@@ -310,7 +305,7 @@ CalibrationReport extract_calibration(std::span<const double> time_s,
           if (best == nullptr || m.frequency_hz < best->frequency_hz) best = &m;
         }
         if (best->damping_ratio < 0.0 || best->damping_ratio >= 1.0) {
-          reason = "bad-damping: identified damping ratio " + num(best->damping_ratio);
+          reason = "bad-damping: identified damping ratio " + format_number(best->damping_ratio);
         } else {
           sample.frequency_hz = best->frequency_hz;
           sample.damping_ratio = best->damping_ratio;
@@ -394,11 +389,11 @@ std::size_t resumed_chunks(const CalibrationPartial& partial,
         same = j < poses_rad[i].size() && s.pose_rad[j] == poses_rad[i][j];
       }
       if (!same) {
-        throw InvalidData("calibration resume: stop " + std::to_string(rows + 1) + " (payload " +
-                          num(s.payload_kg) + " kg) is not the plan's stop at that place (pose " +
-                          std::to_string(i + 1) + ", payload " +
-                          num(options.payloads_kg[k.payload]) +
-                          " kg): the partial run was made with another grid, poses or payloads");
+        throw InvalidData(
+            "calibration resume: stop " + std::to_string(rows + 1) + " (payload " +
+            format_number(s.payload_kg) + " kg) is not the plan's stop at that place (pose " +
+            std::to_string(i + 1) + ", payload " + format_number(options.payloads_kg[k.payload]) +
+            " kg): the partial run was made with another grid, poses or payloads");
       }
     }
   }

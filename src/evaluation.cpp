@@ -10,7 +10,6 @@
 #include <numbers>
 #include <random>
 #include <span>
-#include <sstream>
 #include <thread>
 
 #include "parallel.hpp"
@@ -25,13 +24,6 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 
 void require(bool ok, const std::string& message) {
   if (!ok) throw InvalidArgument(message);
-}
-
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
 }
 
 // The planning limits: the options' own, or the robot's (motion_limits()).
@@ -79,7 +71,7 @@ namespace {
 
 std::string vec(const std::vector<double>& v) {
   std::string s = "{";
-  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + format_number(v[i]);
   return s + "}";
 }
 
@@ -97,21 +89,23 @@ const char* boolean(bool b) {
 }  // namespace
 
 std::string MoveSpec::to_string() const {
-  return "MoveSpec{" + vec(from_rad) + ", " + vec(to_rad) + ", " + num(payload_kg) + "}";
+  return "MoveSpec{" + vec(from_rad) + ", " + vec(to_rad) + ", " + format_number(payload_kg) + "}";
 }
 
 std::string MoveOptions::to_string() const {
-  return "settle::MoveOptions{" + num(command_rate_hz) + ", " + num(accel_rate_hz) + ", " +
-         num(block_s) + ", " + num(record_s) + ", " + num(settle_fraction) +
+  return "settle::MoveOptions{" + format_number(command_rate_hz) + ", " +
+         format_number(accel_rate_hz) + ", " + format_number(block_s) + ", " +
+         format_number(record_s) + ", " + format_number(settle_fraction) +
          ", settle::Profile::" + std::string(settle::to_string(profile)) + ", " +
          limits.to_string() + ", " + std::to_string(seed) + "u, " + boolean(keep_trace) + "}";
 }
 
 std::string MoveMetrics::to_string() const {
-  return "settle::MoveMetrics{\"" + shaper + "\", " + num(peak_residual_mps2) + ", " +
-         num(settle_time_s) + ", " + boolean(settled) + ", " + num(threshold_mps2) + ", " +
-         num(delay_s) + ", " + num(move_time_s) + ", " + num(total_time_s) + ", " +
-         num(flange_error_m) + ", " + vec(trace_time_s) + ", " + vec(trace_mps2) + "}";
+  return "settle::MoveMetrics{\"" + shaper + "\", " + format_number(peak_residual_mps2) + ", " +
+         format_number(settle_time_s) + ", " + boolean(settled) + ", " +
+         format_number(threshold_mps2) + ", " + format_number(delay_s) + ", " +
+         format_number(move_time_s) + ", " + format_number(total_time_s) + ", " +
+         format_number(flange_error_m) + ", " + vec(trace_time_s) + ", " + vec(trace_mps2) + "}";
 }
 
 std::string EvaluationCase::to_string() const {
@@ -120,10 +114,10 @@ std::string EvaluationCase::to_string() const {
 }
 
 std::string ShaperSummary::to_string() const {
-  return "settle::ShaperSummary{\"" + shaper + "\", " + num(median_reduction) + ", " +
-         num(p10_reduction) + ", " + num(median_delay_s) + ", " + num(median_settle_s) + ", " +
-         std::to_string(unsettled) + "u, " + num(median_flange_error_m) + ", " +
-         num(max_flange_error_m) + "}";
+  return "settle::ShaperSummary{\"" + shaper + "\", " + format_number(median_reduction) + ", " +
+         format_number(p10_reduction) + ", " + format_number(median_delay_s) + ", " +
+         format_number(median_settle_s) + ", " + std::to_string(unsettled) + "u, " +
+         format_number(median_flange_error_m) + ", " + format_number(max_flange_error_m) + "}";
 }
 
 std::string CommandMethod::to_string() const {
@@ -142,20 +136,20 @@ std::string EvaluationResult::to_string() const {
   std::string n = "{";
   for (std::size_t i = 0; i < names.size(); ++i) n += (i ? ", \"" : "\"") + names[i] + "\"";
   return "settle::EvaluationResult{" + list_of(cases) + ", " + n + "}, " + list_of(summary) + ", " +
-         num(median_frequency_error) + "}";
+         format_number(median_frequency_error) + "}";
 }
 
 void MoveOptions::validate() const {
   require(std::isfinite(command_rate_hz) && command_rate_hz > 0 && command_rate_hz <= 10000,
-          "command rate " + num(command_rate_hz) + " Hz must be in (0, 10000]");
+          "command rate " + format_number(command_rate_hz) + " Hz must be in (0, 10000]");
   require(std::isfinite(accel_rate_hz) && accel_rate_hz >= 200 && accel_rate_hz <= 1e6,
-          "accelerometer rate " + num(accel_rate_hz) + " Hz must be in [200, 1e6]");
+          "accelerometer rate " + format_number(accel_rate_hz) + " Hz must be in [200, 1e6]");
   require(std::isfinite(block_s) && block_s >= 0 && block_s <= 0.1,
-          "block average " + num(block_s) + " s must be in [0, 0.1]");
+          "block average " + format_number(block_s) + " s must be in [0, 0.1]");
   require(std::isfinite(record_s) && record_s > 0 && record_s <= 60,
-          "record time " + num(record_s) + " s must be in (0, 60]");
+          "record time " + format_number(record_s) + " s must be in (0, 60]");
   require(std::isfinite(settle_fraction) && settle_fraction > 0 && settle_fraction < 1,
-          "settle fraction " + num(settle_fraction) + " must be in (0, 1)");
+          "settle fraction " + format_number(settle_fraction) + " must be in (0, 1)");
 }
 
 MoveMetrics run_move(const Robot& robot, const MoveSpec& move, const std::optional<Shaper>& shaper,
@@ -180,12 +174,13 @@ MoveMetrics run_command(const Robot& robot, const MoveSpec& move, const JointTra
   robot.check_pose(move.from_rad, "move start pose");
   robot.check_pose(move.to_rad, "move target pose");
   require(std::abs(move.payload_kg - robot.payload().mass_kg) <= 1e-9,
-          "move payload " + num(move.payload_kg) + " kg differs from the robot's payload " +
-              num(robot.payload().mass_kg) + " kg");
+          "move payload " + format_number(move.payload_kg) +
+              " kg differs from the robot's payload " + format_number(robot.payload().mass_kg) +
+              " kg");
   require(std::isfinite(threshold_mps2) && threshold_mps2 >= 0,
-          "settle threshold " + num(threshold_mps2) + " m/s^2 must be finite and >= 0");
+          "settle threshold " + format_number(threshold_mps2) + " m/s^2 must be finite and >= 0");
   require(std::isfinite(delay_s) && delay_s >= 0,
-          "command delay " + num(delay_s) + " s must be finite and >= 0");
+          "command delay " + format_number(delay_s) + " s must be finite and >= 0");
   require(command.joints() == robot.motor_count() && command.samples() >= 1,
           "command for the move has " + std::to_string(command.joints()) + " joints, the robot " +
               std::to_string(robot.motor_count()));
@@ -197,9 +192,9 @@ MoveMetrics run_command(const Robot& robot, const MoveSpec& move, const JointTra
   // ServoJ reaches the last setpoint one period after it is sent.
   const double t_u = unshaped.end_time_s() + period_s;
   const double t_s = t_u + delay_s;
-  require(delay_s < options.record_s, "record time " + num(options.record_s) +
-                                          " s must exceed the command's delay " + num(delay_s) +
-                                          " s");
+  require(delay_s < options.record_s, "record time " + format_number(options.record_s) +
+                                          " s must exceed the command's delay " +
+                                          format_number(delay_s) + " s");
 
   const double record_end_s = t_u + options.record_s;
   const double settle_s = std::max(record_end_s - command.end_time_s(), period_s);
@@ -358,21 +353,21 @@ void EvaluationOptions::validate() const {
           "number of poses " + std::to_string(poses) + " must be in [1, 100000]");
   require(std::isfinite(payload_min_kg) && std::isfinite(payload_max_kg) && payload_min_kg >= 0 &&
               payload_min_kg <= payload_max_kg,
-          "payload range [" + num(payload_min_kg) + ", " + num(payload_max_kg) +
+          "payload range [" + format_number(payload_min_kg) + ", " + format_number(payload_max_kg) +
               "] kg must satisfy 0 <= min <= max");
   require(std::isfinite(min_flange_height_m),
-          "minimum flange height " + num(min_flange_height_m) + " m must be finite");
+          "minimum flange height " + format_number(min_flange_height_m) + " m must be finite");
   require(std::isfinite(max_flange_reach_m) && max_flange_reach_m > 0,
-          "maximum flange reach " + num(max_flange_reach_m) + " m must be > 0");
+          "maximum flange reach " + format_number(max_flange_reach_m) + " m must be > 0");
   require(threads <= 1024, "threads " + std::to_string(threads) + " must be in [0, 1024]");
   require(modes >= 1 && modes <= 4,
           "number of shaped modes " + std::to_string(modes) + " must be in [1, 4]");
   require(std::isfinite(payload_error) && payload_error > -1 && payload_error <= 1,
-          "payload error " + num(payload_error) + " must be in (-1, 1]");
+          "payload error " + format_number(payload_error) + " must be in (-1, 1]");
   require(!servo_bandwidth_hz || (std::isfinite(*servo_bandwidth_hz) && *servo_bandwidth_hz >= 0),
           "servo bandwidth must be finite and >= 0");
   require(std::isfinite(stiffness_error) && stiffness_error > -0.5 && stiffness_error <= 0.5,
-          "stiffness error " + num(stiffness_error) + " must be in (-0.5, 0.5]");
+          "stiffness error " + format_number(stiffness_error) + " must be in (-0.5, 0.5]");
   for (const CommandMethod& c : commands) {
     require(!c.name.empty(), "a model command method needs a name");
     c.options.validate();
@@ -391,9 +386,9 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
   const Robot rigid(description, default_payload(description, 0.0));
   const TrainingRange& range = model.training_range();
   const double max_kg = std::min(options.payload_max_kg, description.payload.max_kg);
-  require(options.payload_min_kg <= max_kg, "payload range starts at " +
-                                                num(options.payload_min_kg) +
-                                                " kg, above the robot's limit " + num(max_kg));
+  require(options.payload_min_kg <= max_kg,
+          "payload range starts at " + format_number(options.payload_min_kg) +
+              " kg, above the robot's limit " + format_number(max_kg));
 
   // The model the commands and predictions use, with the robustness errors applied.
   const auto* physics = dynamic_cast<const PhysicsPoseModel*>(&model);
@@ -431,9 +426,9 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
           std::hypot(p.position_m[0], p.position_m[1]) <= options.max_flange_reach_m)
         return q;
     }
-    throw InvalidArgument(
-        "no pose inside the safety box (flange height >= " + num(options.min_flange_height_m) +
-        " m, reach <= " + num(options.max_flange_reach_m) + " m) found in 1000 draws");
+    throw InvalidArgument("no pose inside the safety box (flange height >= " +
+                          format_number(options.min_flange_height_m) + " m, reach <= " +
+                          format_number(options.max_flange_reach_m) + " m) found in 1000 draws");
   };
   EvaluationResult result;
   result.cases.resize(options.poses);

@@ -24,8 +24,7 @@ add_executable(settle_tests
 target_link_libraries(settle_tests PRIVATE settle::core settle::io nlohmann_json::nlohmann_json
                                            GTest::gtest_main)
 target_compile_definitions(settle_tests PRIVATE
-  SETTLE_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data"
-  SETTLE_CLI="$<TARGET_FILE:settle_cli>")
+  SETTLE_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")
 settle_warnings(settle_tests)
 gtest_discover_tests(settle_tests DISCOVERY_TIMEOUT 60)
 

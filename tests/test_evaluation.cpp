@@ -266,9 +266,7 @@ TEST(Evaluation, ValuesPrintAsCode) {
   s.median_delay_s = 0.1;
   s.median_settle_s = 0.2;
   s.unsettled = 3;
-  EXPECT_EQ(s.to_string(),
-            "settle::ShaperSummary{\"zvd\", 0.5, 0.25, 0.10000000000000001, "
-            "0.20000000000000001, 3u, 0, 0}");
+  EXPECT_EQ(s.to_string(), "settle::ShaperSummary{\"zvd\", 0.5, 0.25, 0.1, 0.2, 3u, 0, 0}");
   MoveMetrics m;
   m.peak_residual_mps2 = 1.5;
   m.trace_time_s = {0, 1};

@@ -60,7 +60,6 @@ std::function<void(std::size_t done, std::size_t total)> stderr_progress(std::st
                                                                          std::string unit);
 
 /// Registers a subcommand. Every file cmd_*.cpp provides one of these; main.cpp calls them.
-using Register = std::function<void(CLI::App&)>;
 void register_design(CLI::App& app);
 void register_sensitivity(CLI::App& app);
 void register_fit(CLI::App& app);
