@@ -39,3 +39,7 @@ settle_warnings(oracle_study)
 add_executable(bench_jitter bench_jitter.cpp)
 target_link_libraries(bench_jitter PRIVATE settle::robot_io)
 settle_warnings(bench_jitter)
+# The warm start of the exact EI family (src/design_ei_seed.inc): built, not run by ctest.
+add_executable(ei_seed_fit ei_seed_fit.cpp)
+target_link_libraries(ei_seed_fit PRIVATE settle::core)
+settle_warnings(ei_seed_fit)

@@ -38,6 +38,12 @@ void BM_ei_33hz(benchmark::State& state) {
 void BM_ei_1khz(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(settle::ei(kMode, 0.05, 1000.0));
 }
+void BM_ei2_1khz(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(settle::ei2(kMode, 0.05, 1000.0));
+}
+void BM_ei3_1khz(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(settle::ei3(kMode, 0.05, 1000.0));
+}
 
 // SI: the shortest positive shaper with V <= 5 % over the band (and damping range).
 void si_case(benchmark::State& state, const settle::SiSpec& spec) {
@@ -79,6 +85,8 @@ BENCHMARK(BM_ei);
 BENCHMARK(BM_ei2);
 BENCHMARK(BM_ei3);
 BENCHMARK(BM_ei_1khz);
+BENCHMARK(BM_ei2_1khz);
+BENCHMARK(BM_ei3_1khz);
 BENCHMARK(BM_ei_33hz);
 BENCHMARK(BM_si_1khz_pm20)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_si_250hz_pm20)->Unit(benchmark::kMillisecond);

@@ -4,8 +4,9 @@
 #include "settle/design.hpp"
 
 #include <cmath>
-#include <map>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "design_checks.hpp"
 #include "settle/error.hpp"
@@ -191,12 +192,14 @@ Shaper discretize(const Shaper& shaper, const Mode& mode, double sample_rate_hz)
   const double wd = mode.damped_omega_rad_s();
   // Vibration vector of a unit impulse one sample later, relative to the earlier sample.
   const std::complex<double> w = std::exp(std::complex<double>(sigma * h, wd * h));
-  std::map<long long, double> on_grid;  // sample index → amplitude
+  // (sample index, amplitude) parts in the order they arise; summed per sample below.
+  std::vector<std::pair<long long, double>> parts;
+  parts.reserve(2 * shaper.impulses.size());
   for (const Impulse& p : shaper.impulses) {
     const double x = p.time_s * sample_rate_hz;
     const double nearest = std::round(x);
     if (std::abs(x - nearest) <= 1e-9 * std::max(1.0, x)) {
-      on_grid[static_cast<long long>(nearest)] += p.amplitude;
+      parts.emplace_back(static_cast<long long>(nearest), p.amplitude);
       continue;
     }
     const double below = std::floor(x);
@@ -205,15 +208,27 @@ Shaper discretize(const Shaper& shaper, const Mode& mode, double sample_rate_hz)
     const std::complex<double> c = p.amplitude * std::exp(std::complex<double>(sigma * u, wd * u));
     const double b = c.imag() / w.imag();
     const double a = c.real() - b * w.real();
-    on_grid[static_cast<long long>(below)] += a;
-    on_grid[static_cast<long long>(below) + 1] += b;
+    parts.emplace_back(static_cast<long long>(below), a);
+    parts.emplace_back(static_cast<long long>(below) + 1, b);
   }
-  double sum = 0.0;
-  for (const auto& [k, a] : on_grid) sum += a;
+  // A stable insertion sort by sample (the parts arrive almost sorted, as the impulses are),
+  // then each sample's parts summed in the order they arose.
+  for (std::size_t i = 1; i < parts.size(); ++i) {
+    for (std::size_t j = i; j > 0 && parts[j - 1].first > parts[j].first; --j) {
+      std::swap(parts[j - 1], parts[j]);
+    }
+  }
   std::vector<Impulse> impulses;
-  for (const auto& [k, a] : on_grid) {
-    impulses.push_back({static_cast<double>(k) / sample_rate_hz, a / sum});
+  impulses.reserve(parts.size());
+  double sum = 0.0;
+  for (std::size_t i = 0; i < parts.size();) {
+    const long long k = parts[i].first;
+    double a = 0.0;
+    for (; i < parts.size() && parts[i].first == k; ++i) a += parts[i].second;
+    impulses.push_back({static_cast<double>(k) / sample_rate_hz, a});
+    sum += a;
   }
+  for (Impulse& p : impulses) p.amplitude /= sum;
   return make_shaper(shaper.name, shaper.modes, std::move(impulses), sample_rate_hz);
 }
 

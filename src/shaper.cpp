@@ -21,41 +21,48 @@ bool Shaper::is_positive() const {
 }
 
 void Shaper::validate() const {
-  const std::string what = "shaper '" + name + "'";
-  if (impulses.empty()) throw InvalidArgument(what + " has no impulses; it needs at least one");
+  // The messages are built only on failure: a valid shaper is checked without allocating.
+  auto what = [&] { return "shaper '" + name + "'"; };
+  if (impulses.empty()) throw InvalidArgument(what() + " has no impulses; it needs at least one");
   if (!std::isfinite(sample_rate_hz) || sample_rate_hz < 0.0) {
-    throw InvalidArgument("sample rate " + format_number(sample_rate_hz) + " Hz of " + what +
+    throw InvalidArgument("sample rate " + format_number(sample_rate_hz) + " Hz of " + what() +
                           " must be finite and ≥ 0 (0 = continuous)");
   }
   double sum = 0.0;
   for (std::size_t i = 0; i < impulses.size(); ++i) {
     const Impulse& p = impulses[i];
-    const std::string which = "impulse " + std::to_string(i) + " of " + what;
+    auto which = [&] { return "impulse " + std::to_string(i) + " of " + what(); };
     if (!std::isfinite(p.time_s) || !std::isfinite(p.amplitude)) {
-      throw InvalidArgument(which + " is not finite: " + p.to_string());
+      throw InvalidArgument(which() + " is not finite: " + p.to_string());
     }
     if (i == 0 && p.time_s != 0.0) {
-      throw InvalidArgument(which + " is at " + format_number(p.time_s) + " s; it must be at 0");
+      throw InvalidArgument(which() + " is at " + format_number(p.time_s) + " s; it must be at 0");
     }
     if (i > 0 && !(p.time_s > impulses[i - 1].time_s)) {
-      throw InvalidArgument(which + " at " + format_number(p.time_s) +
+      throw InvalidArgument(which() + " at " + format_number(p.time_s) +
                             " s does not come after the previous one");
     }
     if (sample_rate_hz > 0.0) {
       const double k = p.time_s * sample_rate_hz;
       if (std::abs(k - std::round(k)) > 1e-9 * std::max(1.0, k)) {
-        throw InvalidArgument(which + " at " + format_number(p.time_s) +
+        throw InvalidArgument(which() + " at " + format_number(p.time_s) +
                               " s is not on the grid of " + format_number(sample_rate_hz) + " Hz");
       }
     }
     sum += p.amplitude;
   }
   if (std::abs(sum - 1.0) > 1e-9) {
-    throw InvalidArgument("amplitudes of " + what + " sum to " + format_number(sum) +
+    throw InvalidArgument("amplitudes of " + what() + " sum to " + format_number(sum) +
                           "; they must sum to 1");
   }
-  for (std::size_t i = 0; i < modes.size(); ++i)
-    modes[i].validate(what + " mode " + std::to_string(i));
+  for (std::size_t i = 0; i < modes.size(); ++i) {
+    // Mode::validate's own conditions, so that its message is built only for a bad mode.
+    const Mode& m = modes[i];
+    if (!(std::isfinite(m.frequency_hz) && m.frequency_hz > 0.0 && std::isfinite(m.damping_ratio) &&
+          m.damping_ratio >= 0.0 && m.damping_ratio < 1.0)) {
+      m.validate(what() + " mode " + std::to_string(i));
+    }
+  }
 }
 
 std::string Shaper::to_string() const {
@@ -69,8 +76,12 @@ std::string Shaper::to_string() const {
 
 Shaper make_shaper(std::string name, std::vector<Mode> modes, std::vector<Impulse> impulses,
                    double sample_rate_hz) {
-  std::stable_sort(impulses.begin(), impulses.end(),
-                   [](const Impulse& a, const Impulse& b) { return a.time_s < b.time_s; });
+  // The designs hand their impulses in order; sorting only when needed spares stable_sort's
+  // buffer (the result is the same).
+  auto earlier = [](const Impulse& a, const Impulse& b) { return a.time_s < b.time_s; };
+  if (!std::is_sorted(impulses.begin(), impulses.end(), earlier)) {
+    std::stable_sort(impulses.begin(), impulses.end(), earlier);
+  }
   std::vector<Impulse> merged;
   merged.reserve(impulses.size());
   for (const Impulse& p : impulses) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <random>
 
+#include "../src/design_ei_detail.hpp"  // the EI family's warm start is checked directly
 #include "settle/design.hpp"
 #include "settle/error.hpp"
 #include "settle/robustness.hpp"
@@ -142,6 +143,76 @@ TEST(Design, PublishedEiFitOvershootsWhereExactDoesNot) {
   const auto exact = hump_heights(ei(m, 0.05), m, 0.075);
   ASSERT_EQ(exact.size(), 1u);
   EXPECT_NEAR(exact[0], 0.05, 1e-6);
+}
+
+// The fitted warm start (src/design_ei_seed.inc, bench/ei_seed_fit.cpp) only changes where
+// Newton starts: over its whole domain — corners, edges and random points — it reaches the
+// solution that the published start reaches, in at most 3 Newton steps (2 when the table is
+// current; a stale table after a change of the constraints shows here first).
+TEST(Design, EiWarmStartReachesThePublishedSolution) {
+  std::mt19937_64 rng(test::seed());
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  for (int humps = 1; humps <= 3; ++humps) {
+    const detail::EiWarmStartDomain d = detail::ei_warm_start_domain(humps);
+    std::vector<std::pair<double, double>> points;  // (ζ, V)
+    for (double a : {0.0, 0.5, 1.0}) {
+      for (double b : {0.0, 0.5, 1.0}) {
+        points.emplace_back(a * d.zeta_max, d.vtol_low + b * (d.vtol_high - d.vtol_low));
+      }
+    }
+    for (int i = 0; i < 40; ++i) {
+      points.emplace_back(u01(rng) * d.zeta_max,
+                          d.vtol_low * std::pow(d.vtol_high / d.vtol_low, u01(rng)));
+    }
+    for (const auto& [zeta, vtol] : points) {
+      detail::EiSolution warm, published;
+      ASSERT_TRUE(detail::solve_ei(humps, zeta, vtol, detail::EiStart::automatic, warm))
+          << humps << " " << zeta << " " << vtol;
+      ASSERT_TRUE(detail::solve_ei(humps, zeta, vtol, detail::EiStart::published, published));
+      EXPECT_LE(warm.newton_steps, 3) << "humps " << humps << " zeta " << zeta << " vtol " << vtol;
+      ASSERT_EQ(warm.size, published.size);
+      for (int k = 0; k < warm.size; ++k) {
+        EXPECT_NEAR(warm.x[k], published.x[k], 1e-12)
+            << "unknown " << k << " humps " << humps << " zeta " << zeta << " vtol " << vtol;
+      }
+    }
+  }
+}
+
+// Just outside the warm start's domain the published start is used, as everywhere beyond it:
+// the same shapers either side of each edge, continuous in ζ and V.
+TEST(Design, EiFamilyContinuousAcrossTheWarmStartDomainEdges) {
+  for (int humps = 1; humps <= 3; ++humps) {
+    const detail::EiWarmStartDomain d = detail::ei_warm_start_domain(humps);
+    const double zeta = d.zeta_max / 2, vtol = (d.vtol_low + d.vtol_high) / 2;
+    struct Pair {
+      Mode in, out;
+      double vtol_in, vtol_out;
+    };
+    for (const Pair& p : {Pair{{5.0, d.zeta_max}, {5.0, d.zeta_max * (1 + 1e-9)}, vtol, vtol},
+                          Pair{{5.0, zeta}, {5.0, zeta}, d.vtol_low, d.vtol_low * (1 - 1e-9)},
+                          Pair{{5.0, zeta}, {5.0, zeta}, d.vtol_high, d.vtol_high * (1 + 1e-9)}}) {
+      const Shaper in = ei_family(p.in, humps, p.vtol_in),
+                   out = ei_family(p.out, humps, p.vtol_out);
+      ASSERT_EQ(in.impulses.size(), out.impulses.size());
+      for (std::size_t i = 0; i < in.impulses.size(); ++i) {
+        EXPECT_NEAR(in.impulses[i].amplitude, out.impulses[i].amplitude, 1e-7) << humps;
+        EXPECT_NEAR(in.impulses[i].time_s, out.impulses[i].time_s, 1e-7) << humps;
+      }
+    }
+  }
+}
+
+// From 50 samples per period on, the grid EI is the plain split of the continuous one (the
+// band check is skipped); just below, the check runs, and on a 1 kHz grid it keeps the split.
+TEST(Design, EiFamilyGridRuleAtFiftySamplesPerPeriod) {
+  for (int humps = 1; humps <= 3; ++humps) {
+    for (double f : {20.0, 20.0 * (1 + 1e-9), 21.0}) {
+      const Mode m{f, 0.05};
+      EXPECT_EQ(ei_family(m, humps, 0.05, 1000.0), discretize(ei_family(m, humps, 0.05), m, 1000.0))
+          << humps << " " << f;
+    }
+  }
 }
 
 TEST(Design, EiFamilyReportsWhereItEnds) {
