@@ -1,13 +1,23 @@
 // Identification time: run `build/bench/bench_identify`. Results in docs/performance.md.
 // The target: 1 s of the paper's 26.667 kHz accelerometer data identified in ≤ 2 ms.
+//
+//   build/bench/bench_identify --compare RECORDS.f64 SAMPLES RATE_HZ [REPEATS]
+//     identifies each record of SAMPLES doubles (little-endian, back to back) with the
+//     defaults and prints one JSON line per record: the dominant mode and the best processor
+//     time of REPEATS calls; bench/compare_identify_scipy.py drives it.
 #include <benchmark/benchmark.h>
 
 #include <array>
 #include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <iostream>
 #include <numbers>
 #include <random>
+#include <string>
 #include <vector>
 
+#include "read_f64.hpp"
 #include "settle/identify.hpp"
 
 namespace {
@@ -75,6 +85,47 @@ void BM_auto_3k_1s_one_mode(benchmark::State& s) {
   run(s, x, settle::IdentifyMethod::automatic, 3000.0);
 }
 
+int compare(int argc, char** argv) {
+  if (argc < 5) {
+    std::cerr << "usage: bench_identify --compare RECORDS.f64 SAMPLES RATE_HZ [REPEATS]\n";
+    return 2;
+  }
+  const std::size_t samples = std::stoul(argv[3]);
+  const double rate_hz = std::stod(argv[4]);
+  const int repeats = argc > 5 ? std::stoi(argv[5]) : 5;
+  const auto records = bench::read_f64(argv[2]);
+  if (!records || samples == 0) {
+    std::cerr << "cannot read " << argv[2] << "\n";
+    return 3;
+  }
+  const std::vector<double>& all = *records;
+  for (std::size_t start = 0; start + samples <= all.size(); start += samples) {
+    const std::vector<double> x(all.begin() + static_cast<std::ptrdiff_t>(start),
+                                all.begin() + static_cast<std::ptrdiff_t>(start + samples));
+    settle::IdentifyResult r;
+    double best = 1e300;
+    for (int k = 0; k < repeats; ++k) {
+      // Processor time, as the Python side measures its own.
+      const std::clock_t t0 = std::clock();
+      r = settle::identify(x, rate_hz, settle::IdentifyOptions{});
+      const std::clock_t t1 = std::clock();
+      best = std::min(best, static_cast<double>(t1 - t0) / CLOCKS_PER_SEC);
+    }
+    if (!r.ok()) {
+      std::printf("{\"ok\": false, \"seconds\": %.9g}\n", best);
+      continue;
+    }
+    const settle::IdentifiedMode* m = &r.modes.front();
+    for (const settle::IdentifiedMode& c : r.modes) {
+      if (c.dominant) m = &c;
+    }
+    std::printf(
+        "{\"ok\": true, \"frequency_hz\": %.17g, \"damping_ratio\": %.17g, \"seconds\": %.9g}\n",
+        m->frequency_hz, m->damping_ratio, best);
+  }
+  return 0;
+}
+
 }  // namespace
 
 BENCHMARK(BM_auto_26k667_1s_one_mode)->Unit(benchmark::kMillisecond);
@@ -84,4 +135,12 @@ BENCHMARK(BM_nls_26k667_1s)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_log_decrement_26k667_1s)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_two_peak_26k667_1s)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_auto_3k_1s_one_mode)->Unit(benchmark::kMillisecond);
-BENCHMARK_MAIN();
+
+int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "--compare") return compare(argc, argv);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -25,6 +25,7 @@
 #include <x86intrin.h>
 #endif
 
+#include "read_f64.hpp"
 #include "settle/design.hpp"
 #include "settle/io.hpp"
 #include "settle/streaming.hpp"
@@ -179,15 +180,12 @@ int compare(int argc, char** argv) {
   }
   const std::size_t joints = std::stoul(argv[3]);
   const int repeats = argc > 6 ? std::stoi(argv[6]) : 5;
-  std::ifstream data(argv[2], std::ios::binary | std::ios::ate);
-  if (!data || joints == 0) {
+  const auto read = bench::read_f64(argv[2]);
+  if (!read || joints == 0) {
     std::cerr << "cannot read " << argv[2] << "\n";
     return 3;
   }
-  const auto bytes = static_cast<std::size_t>(data.tellg());
-  data.seekg(0);
-  std::vector<double> x(bytes / sizeof(double));
-  data.read(reinterpret_cast<char*>(x.data()), static_cast<std::streamsize>(bytes));
+  const std::vector<double>& x = *read;
   const std::size_t samples = x.size() / joints;
   std::ifstream js(argv[4]);
   std::stringstream text;
