@@ -4,8 +4,14 @@ include(GoogleTest)
 # Links the allocation counter of counting_allocator.hpp into a test binary: its operator new
 # and delete replacements, and the linker's --wrap routing malloc, calloc, realloc,
 # aligned_alloc and posix_memalign of the binary's own code through the counter.
+# Under ThreadSanitizer (which brings its own operator new) nothing is counted: the
+# allocation tests are not run there (scripts/check_tsan.sh).
 function(settle_count_allocations target)
   target_sources(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/counting_allocator.cpp)
+  if(SETTLE_SANITIZE_THREAD)
+    target_compile_definitions(${target} PRIVATE SETTLE_COUNTING_OFF)
+    return()
+  endif()
   target_link_options(${target} PRIVATE
     "LINKER:--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=aligned_alloc,--wrap=posix_memalign")
 endfunction()

@@ -7,6 +7,12 @@
 #include <cstdlib>
 #include <new>
 
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_count{0};
+}  // namespace
+
+#ifndef SETTLE_COUNTING_OFF  // ThreadSanitizer brings its own operator new (check_tsan.sh)
 extern "C" {
 // Provided by the linker's --wrap: the real allocator functions.
 void* __real_malloc(std::size_t size);
@@ -17,9 +23,6 @@ int __real_posix_memalign(void** p, std::size_t alignment, std::size_t size);
 }
 
 namespace {
-
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_count{0};
 
 inline void count() noexcept {
   if (g_counting.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
@@ -122,6 +125,8 @@ void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept 
 void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept {
   std::free(p);
 }
+
+#endif  // SETTLE_COUNTING_OFF
 
 namespace settle::test {
 
