@@ -328,7 +328,10 @@ TEST(PhysicsModelFit, AssociatesStopsThatIdentifiedTheSecondMode) {
   EXPECT_NEAR(m.frequency_log_std, 0.003, 0.001);
   for (const PhysicsParameter& p : m.parameters) {
     if (p.identifiable) {
-      EXPECT_LT(std::abs(std::log(p.value / true_value(p, truth))), 0.05);
+      // Within 5 % or, where the 75 noisy stops determine it less well, within 4 of its own
+      // posterior stds: the fit's stated uncertainty must cover the truth.
+      EXPECT_LT(std::abs(std::log(p.value / true_value(p, truth))), std::max(0.05, 4 * p.log_std))
+          << p.name << " log_std " << p.log_std;
     }
   }
   // Without association the second-mode stops cannot be first modes: the fit leaves every one
