@@ -7,20 +7,27 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+# Under add_subdirectory() the including project decides the build type, and settle builds its
+# libraries only: tests, benchmarks, examples and the Python module default to off there.
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(SETTLE_BUILD_TESTS "Build the GoogleTest suite" ON)
-option(SETTLE_BUILD_BENCH "Build the Google Benchmark targets" ON)
+option(SETTLE_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
+option(SETTLE_BUILD_BENCH "Build the Google Benchmark targets" ${PROJECT_IS_TOP_LEVEL})
+option(SETTLE_BUILD_EXAMPLES "Build the numbered examples" ${PROJECT_IS_TOP_LEVEL})
+option(SETTLE_BUILD_CLI "Build the settle command-line tool and settle-mock-robot" ${PROJECT_IS_TOP_LEVEL})
+option(SETTLE_INSTALL "Generate the install rules and the CMake package" ${PROJECT_IS_TOP_LEVEL})
 option(SETTLE_SANITIZE "Build with address and undefined-behaviour sanitizers (reports are fatal)" OFF)
 option(SETTLE_SANITIZE_THREAD "Build with the thread sanitizer (scripts/check_tsan.sh)" OFF)
+# BUILD_SHARED_LIBS (CMake's own switch, off by default) builds the libraries shared.
+
+include(GNUInstallDirs)
 
 # Every dependency is a Debian package (scripts/setup.sh installs them); nothing is downloaded.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
-find_package(CLI11 REQUIRED)
-include(cmake/mujoco.cmake)  # MuJoCo (libmujoco-dev): target settle::mujoco
+include(${PROJECT_SOURCE_DIR}/cmake/mujoco.cmake)  # MuJoCo (libmujoco-dev): target settle::mujoco
 
 # Warnings are errors on our own targets only, never on the dependencies' headers.
 function(settle_warnings target)
@@ -47,10 +54,10 @@ if(SETTLE_SANITIZE_THREAD)
   add_link_options(-fsanitize=thread)
 endif()
 
-configure_file(include/settle/version.hpp.in ${CMAKE_BINARY_DIR}/generated/settle/version.hpp @ONLY)
+configure_file(include/settle/version.hpp.in ${PROJECT_BINARY_DIR}/generated/settle/version.hpp @ONLY)
 
 # settle::core: the algorithms. Eigen only, no I/O.
-add_library(settle_core STATIC
+add_library(settle_core
   src/error.cpp
   src/mode.cpp
   src/shaper.cpp
@@ -66,28 +73,43 @@ add_library(settle_core STATIC
 )
 add_library(settle::core ALIAS settle_core)
 target_include_directories(settle_core PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
-  $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>)
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(settle_core PUBLIC Eigen3::Eigen)
+# The public headers are C++20: a consumer compiles them at that standard at least.
+target_compile_features(settle_core PUBLIC cxx_std_20)
 settle_warnings(settle_core)
 
 # settle::io: CSV and JSON readers and writers.
-add_library(settle_io STATIC src/io.cpp src/io_pose_model.cpp src/trajectory_io.cpp)
+add_library(settle_io src/io.cpp src/io_pose_model.cpp src/trajectory_io.cpp)
 add_library(settle::io ALIAS settle_io)
 # io reads and writes every model kind, the physics one included, so it sits on settle::robot.
 target_link_libraries(settle_io PUBLIC settle_core PRIVATE settle_robot nlohmann_json::nlohmann_json)
 settle_warnings(settle_io)
 
 # settle::robot: robot descriptions, kinematics, mass matrix, elastic modes (MuJoCo).
-add_library(settle_robot STATIC src/robot.cpp src/physics_model.cpp src/model_command.cpp)
+add_library(settle_robot src/robot.cpp src/data_dir.cpp src/physics_model.cpp src/model_command.cpp)
 add_library(settle::robot ALIAS settle_robot)
-target_link_libraries(settle_robot PUBLIC settle_core PRIVATE settle::mujoco nlohmann_json::nlohmann_json)
-# Robot descriptions are found at run time here unless $SETTLE_DATA_DIR says otherwise.
-target_compile_definitions(settle_robot PRIVATE SETTLE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+target_link_libraries(settle_robot PUBLIC settle_core PRIVATE settle::mujoco nlohmann_json::nlohmann_json
+                                                              ${CMAKE_DL_LIBS})
+# Where the robot descriptions are found at run time (data_dir(), src/data_dir.cpp): unless
+# $SETTLE_DATA_DIR says otherwise, the installed share/settle relative to the library or
+# executable holding the code, then the source tree's data/ for code run from the build tree
+# (CMAKE_BINARY_DIR: the including project's build tree under add_subdirectory), then the
+# configured install prefix.
+file(RELATIVE_PATH _settle_bin_to_data "${CMAKE_INSTALL_FULL_BINDIR}" "${CMAKE_INSTALL_FULL_DATADIR}/settle")
+file(RELATIVE_PATH _settle_lib_to_data "${CMAKE_INSTALL_FULL_LIBDIR}" "${CMAKE_INSTALL_FULL_DATADIR}/settle")
+set_property(SOURCE src/data_dir.cpp PROPERTY COMPILE_DEFINITIONS
+  SETTLE_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  SETTLE_BUILD_DIR="${CMAKE_BINARY_DIR}"
+  SETTLE_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/settle"
+  SETTLE_BIN_TO_DATA="${_settle_bin_to_data}"
+  SETTLE_LIB_TO_DATA="${_settle_lib_to_data}")
 settle_warnings(settle_robot)
 
 # settle::twin: the time-domain digital twin.
-add_library(settle_twin STATIC src/twin.cpp src/evaluation.cpp src/calibration.cpp)
+add_library(settle_twin src/twin.cpp src/evaluation.cpp src/calibration.cpp)
 add_library(settle::twin ALIAS settle_twin)
 target_link_libraries(settle_twin PUBLIC settle_robot settle_io PRIVATE settle::mujoco)
 settle_warnings(settle_twin)
@@ -95,7 +117,7 @@ settle_warnings(settle_twin)
 # settle::robot_io: drivers for real arms (Dobot CR, Universal Robots) over POSIX sockets, the
 # streaming loop, the feedback log and mock controllers. Core and io only: no MuJoCo code.
 find_package(Threads REQUIRED)
-add_library(settle_robot_io STATIC
+add_library(settle_robot_io
   src/robot_io/fault.cpp
   src/robot_io/socket.cpp
   src/robot_io/dobot.cpp
@@ -108,10 +130,22 @@ add_library(settle::robot_io ALIAS settle_robot_io)
 target_link_libraries(settle_robot_io PUBLIC settle_core settle_io Threads::Threads)
 settle_warnings(settle_robot_io)
 
-add_subdirectory(apps/settle)
-add_subdirectory(apps/mock_robot)
+foreach(_lib core io robot twin robot_io)
+  # settle::<name> in the build tree (the ALIAS above) and in the installed package alike.
+  set_target_properties(settle_${_lib} PROPERTIES EXPORT_NAME ${_lib} VERSION ${PROJECT_VERSION}
+                        SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+endforeach()
+
+if(SETTLE_BUILD_CLI)
+  find_package(CLI11 REQUIRED)
+  add_subdirectory(apps/settle)
+  add_subdirectory(apps/mock_robot)
+endif()
 
 if(SETTLE_BUILD_TESTS)
+  if(NOT SETTLE_BUILD_CLI)
+    message(FATAL_ERROR "SETTLE_BUILD_TESTS needs SETTLE_BUILD_CLI: the suite runs the settle executable")
+  endif()
   enable_testing()
   add_subdirectory(tests)
   # libFuzzer ships with clang only.
@@ -123,8 +157,13 @@ if(SETTLE_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
 
-option(SETTLE_BUILD_PYTHON "Build the settle Python module (pybind11)" ON)
+option(SETTLE_BUILD_PYTHON "Build the settle Python module (pybind11)" ${PROJECT_IS_TOP_LEVEL})
 if(SETTLE_BUILD_PYTHON)
   add_subdirectory(python)
 endif()
-add_subdirectory(examples)
+if(SETTLE_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+if(SETTLE_INSTALL)
+  include(${PROJECT_SOURCE_DIR}/cmake/install.cmake)
+endif()

@@ -18,10 +18,6 @@
 
 #include "settle/error.hpp"
 
-#ifndef SETTLE_DATA_DIR
-#error "SETTLE_DATA_DIR must be defined by the build (the source tree's data/ folder)"
-#endif
-
 namespace settle {
 
 std::string_view to_string(CommandInterpolation interpolation) {
@@ -172,13 +168,6 @@ std::string JointStiffness::to_string() const {
 
 // ---------------------------------------------------------------------------------------------
 // Descriptions
-
-std::filesystem::path data_dir() {
-  if (const char* env = std::getenv("SETTLE_DATA_DIR"); env != nullptr && *env != '\0') {
-    return env;
-  }
-  return SETTLE_DATA_DIR;
-}
 
 std::vector<std::string> robot_names() {
   std::vector<std::string> names;

@@ -30,7 +30,7 @@ add_executable(settle_tests
 target_link_libraries(settle_tests PRIVATE settle::core settle::io nlohmann_json::nlohmann_json
                                            GTest::gtest_main)
 target_compile_definitions(settle_tests PRIVATE
-  SETTLE_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")
+  SETTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 settle_warnings(settle_tests)
 gtest_discover_tests(settle_tests DISCOVERY_TIMEOUT 60)
 
@@ -92,3 +92,17 @@ gtest_discover_tests(settle_robot_io_alloc_tests DISCOVERY_TIMEOUT 60)
 # Every subcommand fed the classic bad inputs: documented exit codes, one-line messages, no
 # partial files, no hang (docs/robustness.md).
 add_test(NAME cli_robustness COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_robustness.sh $<TARGET_FILE:settle_cli>)
+
+# settle as another project's dependency (tests/package.sh, tests/consumer): installed and found
+# with find_package(settle) (seconds: no rebuild), and through add_subdirectory (compiles
+# settle::core and settle::robot again, shared: about a minute on 2 cores, both cores, hence
+# PROCESSORS 2). Not in a sanitizer build, whose static libraries a plain consumer cannot link.
+if(PROJECT_IS_TOP_LEVEL AND NOT SETTLE_SANITIZE)
+  foreach(mode install subdirectory)
+    add_test(NAME package_${mode}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package.sh ${mode} ${PROJECT_SOURCE_DIR}
+                     ${PROJECT_BINARY_DIR} ${CMAKE_COMMAND} ${CMAKE_GENERATOR})
+  endforeach()
+  set_tests_properties(package_install package_subdirectory PROPERTIES LABELS package TIMEOUT 900)
+  set_tests_properties(package_subdirectory PROPERTIES PROCESSORS 2)
+endif()

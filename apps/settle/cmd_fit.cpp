@@ -157,8 +157,9 @@ void register_fit(CLI::App& app) {
                   "analysis with fitted joint stiffnesses, mass scale and damping; needs --robot)")
       ->capture_default_str();
   cmd->add_option("--robot", args->robot,
-                  "physics: the nominal robot description the fit starts from, a name in "
-                  "$SETTLE_DATA_DIR/robots (cr16) or a path to its JSON file");
+                  "physics: the nominal robot description the fit starts from, a name in the "
+                  "robot data folder (cr16; $SETTLE_DATA_DIR/robots if set) or a path to its "
+                  "JSON file");
   cmd->add_option("--threads", args->threads,
                   "physics: worker threads for the modal analyses (0: one per core)")
       ->check(non_negative_count())

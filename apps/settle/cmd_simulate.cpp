@@ -31,8 +31,9 @@ void register_simulate(CLI::App& app) {
       "accelerometer as CSV");
   cmd->add_option(
          "--robot", args->robot,
-         "Robot description: a name in $SETTLE_DATA_DIR/robots (cr16, cr16-linear, rig) or a "
-         "path to its JSON file")
+         "Robot description: a name in the robot data folder (cr16, cr16-linear, rig; "
+         "share/settle/robots once installed, $SETTLE_DATA_DIR/robots if set) or a path to its "
+         "JSON file")
       ->required();
   cmd->add_option("--payload-kg", args->payload_kg, "Payload on the flange [kg]")
       ->capture_default_str();

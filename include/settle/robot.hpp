@@ -196,8 +196,11 @@ struct RobotDescription {
 /// TwinConfig::drive_effects = false simulates, whose small-amplitude modes have no σ.
 [[nodiscard]] RobotDescription without_drive_effects(RobotDescription description);
 
-/// The folder holding robots/: $SETTLE_DATA_DIR if set, else the source tree's data/ folder
-/// compiled in.
+/// The folder holding robots/, the first of: $SETTLE_DATA_DIR if set; the installed
+/// `<prefix>/share/settle` found relative to the shared library or the executable holding this
+/// code (so a moved prefix still works); the source tree's data/ when the code runs from the
+/// build tree it was built in; the data folder of the install prefix it was configured for
+/// (a static library linked into a program outside the prefix); else the source tree's data/.
 std::filesystem::path data_dir();
 
 /// Names of the robots in data_dir()/robots (the JSON files), sorted.
