@@ -1,7 +1,9 @@
-# Numbered examples, each run as a smoke test.
-foreach(example 01_design_shaper)
+# Numbered examples, one per step of the data flow, each in C++ and in Python side by side and
+# each run as a smoke test: identify, model, design, shape, stream, simulate.
+set(settle_examples 01_identify 02_model 03_design_shaper 04_shape 05_stream 06_simulate)
+foreach(example ${settle_examples})
   add_executable(example_${example} ${example}.cpp)
-  target_link_libraries(example_${example} PRIVATE settle::core)
+  target_link_libraries(example_${example} PRIVATE settle::core settle::robot settle::twin)
   settle_warnings(example_${example})
   if(SETTLE_BUILD_TESTS)
     add_test(NAME example_${example} COMMAND example_${example})

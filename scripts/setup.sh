@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake g++ libeigen3-dev libmujoco-dev libcli11-dev nlohmann-json3-dev
           libgtest-dev libbenchmark-dev pybind11-dev python3-dev python3-numpy python3-scipy
-          python3-pytest clang libclang-rt-dev llvm)
+          python3-pytest python3-venv python3-setuptools python3-wheel clang libclang-rt-dev llvm)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

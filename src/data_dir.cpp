@@ -61,7 +61,11 @@ std::filesystem::path data_dir() {
   }
   const auto locations = code_locations();
   // Installed: share/settle at the install layout's place relative to lib/ or bin/, wherever
-  // the prefix is now.
+  // the prefix is now; or, for the Python package (pip install), its own settle/data beside
+  // the extension module.
+  if (!locations.empty() && locations.front() != locations.back()) {
+    if (const fs::path dir = locations.front().parent_path() / "data"; has_robots(dir)) return dir;
+  }
   for (const fs::path& file : locations) {
     for (const std::string_view rel :
          {std::string_view(SETTLE_LIB_TO_DATA), std::string_view(SETTLE_BIN_TO_DATA)}) {

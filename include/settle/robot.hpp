@@ -198,9 +198,10 @@ struct RobotDescription {
 
 /// The folder holding robots/, the first of: $SETTLE_DATA_DIR if set; the installed
 /// `<prefix>/share/settle` found relative to the shared library or the executable holding this
-/// code (so a moved prefix still works); the source tree's data/ when the code runs from the
-/// build tree it was built in; the data folder of the install prefix it was configured for
-/// (a static library linked into a program outside the prefix); else the source tree's data/.
+/// code (so a moved prefix still works), or the Python package's settle/data; the source
+/// tree's data/ when the code runs from the build tree it was built in; the data folder of the
+/// install prefix it was configured for (a static library linked into a program outside the
+/// prefix); else the source tree's data/.
 std::filesystem::path data_dir();
 
 /// Names of the robots in data_dir()/robots (the JSON files), sorted.

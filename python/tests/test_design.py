@@ -1,7 +1,9 @@
 """The Python module mirrors the C++ design API (settle::core)."""
 import math
-import re
 import pathlib
+import re
+
+import numpy as np
 
 import pytest
 import settle
@@ -34,9 +36,9 @@ def test_ei_width_and_json_round_trip():
     s = settle.ei(mode, 0.05)
     assert settle.insensitivity_width(s, mode, 0.05) == pytest.approx(0.400, abs=0.003)
     assert settle.shaper_from_json(s.to_json()) == s
-    curve = settle.sensitivity_curve(s, 0.0, 2.0, 6.0, 5)
-    assert len(curve) == 5 and curve[2][0] == 4.0
-    assert curve[2][1] == pytest.approx(0.05, abs=1e-9)
+    f, v = settle.sensitivity_curve(s, 0.0, 2.0, 6.0, 5)
+    assert f.shape == v.shape == (5,) and f[2] == 4.0
+    assert v[2] == pytest.approx(0.05, abs=1e-9)
 
 
 def test_errors_are_python_exceptions():
@@ -47,3 +49,36 @@ def test_errors_are_python_exceptions():
     with pytest.raises(settle.InvalidArgument, match="Nyquist"):
         settle.zv(settle.Mode(20.0, 0.0), 33.0)
     assert math.isfinite(settle.Mode(1.0, 0.0).omega_rad_s)
+
+
+def test_impulses_as_arrays_and_back():
+    s = settle.ei2(settle.Mode(6.5, 0.03), 0.05, 500.0)
+    assert s.times_s.dtype == np.float64 and s.times_s.shape == (len(s.impulses),)
+    assert list(s.times_s) == [i.time_s for i in s.impulses]
+    assert list(s.amplitudes) == [i.amplitude for i in s.impulses]
+    again = settle.make_shaper(s.name, s.modes, s.times_s, s.amplitudes, s.sample_rate_hz)
+    assert again == s
+    with pytest.raises(settle.InvalidArgument, match="amplitudes 2"):
+        settle.make_shaper("custom", [], np.array([0.0, 0.1, 0.2]), np.array([0.5, 0.5]))
+
+
+def test_residual_curve_is_vectorised_over_frequency_and_damping(rng):
+    mode = settle.Mode(float(rng.uniform(3, 20)), float(rng.uniform(0, 0.1)))
+    s = settle.zvd(mode)
+    f = rng.uniform(0.5, 3.0, size=(4, 8)) * mode.frequency_hz
+    v = settle.residual_vibration(s, f, mode.damping_ratio)
+    assert v.shape == f.shape
+    for x, y in zip(f.ravel(), v.ravel()):
+        assert y == settle.residual_vibration(s, settle.Mode(float(x), mode.damping_ratio))
+    z = rng.uniform(0, 0.2, size=8)
+    vz = s.residual(mode.frequency_hz, z)
+    assert vz.shape == (8,)
+    assert vz[0] == settle.residual_vibration(s, settle.Mode(mode.frequency_hz, float(z[0])))
+    # The method's default damping is the design mode's: zero vibration at the mode itself.
+    assert s.residual(mode.frequency_hz) < 1e-12
+    assert isinstance(s.residual(mode.frequency_hz), float)
+    # The same curve as sensitivity_curve's sweep.
+    fs, vs = settle.sensitivity_curve(s, mode.damping_ratio, 1.0, 30.0, 57)
+    np.testing.assert_allclose(s.residual(fs), vs, rtol=1e-12, atol=1e-15)
+    with pytest.raises(settle.InvalidArgument, match="damping ratio"):
+        s.residual(np.array([5.0, 6.0]), np.array([0.1, 1.5]))

@@ -1,5 +1,5 @@
-// Example 1: design shapers for the paper's single-joint rig and compare their robustness.
-// Build: part of the CMake project (target example_01_design_shaper). Run without arguments.
+// Example 3: design shapers for the paper's single-joint rig and compare their robustness.
+// Build: part of the CMake project (target example_03_design_shaper). Run without arguments.
 #include <cstdio>
 
 #include "settle/design.hpp"

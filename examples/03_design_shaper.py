@@ -1,6 +1,6 @@
-"""Example 1 (Python): design shapers for the paper's single-joint rig.
+"""Example 3 (Python): design shapers for the paper's single-joint rig.
 
-Run: PYTHONPATH=build/python /usr/bin/python3 examples/01_design_shaper.py
+Run: PYTHONPATH=build/python /usr/bin/python3 examples/03_design_shaper.py
 """
 import settle
 
