@@ -70,6 +70,7 @@ add_library(settle_core
   src/streaming.cpp
   src/identify.cpp src/identify_fit.cpp src/identify_signal.cpp
   src/servo.cpp
+  src/tune.cpp
 )
 add_library(settle::core ALIAS settle_core)
 target_include_directories(settle_core PUBLIC

@@ -6,6 +6,7 @@
 #include "settle/error.hpp"
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
+#include "settle/tune.hpp"
 
 namespace settle::python {
 
@@ -172,6 +173,63 @@ void bind_identify(py::module_& m) {
       "Identify the modes of the free decay in a record: `signal` 1-D, or (samples, axes) for "
       "several axes (projected on the principal direction); sampled at `sample_rate_hz` from "
       "t = 0 or at `time_s`. method: auto, matrix-pencil, log-decrement, two-peak, nls.");
+
+  py::class_<WorstResidual>(m, "WorstResidual", "The largest residual over a band and where")
+      .def_readonly("residual", &WorstResidual::residual)
+      .def_readonly("frequency_hz", &WorstResidual::frequency_hz)
+      .def_readonly("damping_ratio", &WorstResidual::damping_ratio);
+  py::class_<TuneCandidate>(m, "TuneCandidate", "One shaper of a tune() comparison")
+      .def_readonly("shaper", &TuneCandidate::shaper)
+      .def_readonly("delay_s", &TuneCandidate::delay_s)
+      .def_readonly("worst", &TuneCandidate::worst)
+      .def_readonly("residual_at_mode", &TuneCandidate::residual_at_mode)
+      .def_readonly("meets_vtol", &TuneCandidate::meets_vtol)
+      .def_readonly("pareto", &TuneCandidate::pareto);
+  py::class_<TuneResult>(m, "TuneResult", "Every shaper scored over the band; the recommendation")
+      .def_readonly("mode", &TuneResult::mode)
+      .def_property_readonly(
+          "band_hz",
+          [](const TuneResult& t) { return py::make_tuple(t.band_hz.low, t.band_hz.high); })
+      .def_property_readonly(
+          "damping_range",
+          [](const TuneResult& t) { return py::make_tuple(t.damping.low, t.damping.high); })
+      .def_readonly("candidates", &TuneResult::candidates, "By increasing delay")
+      .def_readonly("recommended", &TuneResult::recommended, "Index into candidates")
+      .def_property_readonly("recommendation",
+                             [](const TuneResult& t) { return t.candidates[t.recommended]; })
+      .def_readonly("reason", &TuneResult::reason)
+      .def_readonly("skipped", &TuneResult::skipped);
+  m.def(
+      "tune",
+      [](const Mode& mode, double frequency_std_hz, double damping_std, double margin,
+         double sigma_factor, double vtol, double rate,
+         std::optional<std::vector<std::string>> shapers) {
+        TuneOptions o;
+        o.margin = margin;
+        o.sigma_factor = sigma_factor;
+        o.vtol = vtol;
+        o.sample_rate_hz = rate;
+        if (shapers) {
+          o.shapers.clear();
+          for (const std::string& s : *shapers) o.shapers.push_back(parse_shaper_kind(s));
+        }
+        py::gil_scoped_release release;
+        return tune(mode, frequency_std_hz, damping_std, o);
+      },
+      py::arg("mode"), py::arg("frequency_std_hz") = 0.0, py::arg("damping_std") = 0.0,
+      py::arg("margin") = 0.1, py::arg("sigma_factor") = 2.0, py::arg("vtol") = 0.05,
+      py::arg("sample_rate_hz") = 0.0, py::arg("shapers") = py::none(),
+      "settle tune for a mode: every shaper scored by delay and worst residual over "
+      "f +- max(margin f, sigma_factor std); the shortest within vtol recommended");
+  m.def(
+      "worst_residual",
+      [](const Shaper& s, std::pair<double, double> band, std::pair<double, double> damping,
+         std::size_t dampings, std::size_t points) {
+        return worst_residual(s, Range{band.first, band.second},
+                              Range{damping.first, damping.second}, dampings, points);
+      },
+      py::arg("shaper"), py::arg("band_hz"), py::arg("damping_range") = std::pair{0.0, 0.0},
+      py::arg("dampings") = 5, py::arg("points") = 1001);
 
   py::class_<Stop>(m, "Stop", "One stop of a commanded motion")
       .def_readonly("index", &Stop::index)

@@ -26,6 +26,7 @@ add_executable(settle_tests
   test_trajectory.cpp
   test_trajectory_io.cpp
   test_identify.cpp
+  test_tune.cpp
 )
 target_link_libraries(settle_tests PRIVATE settle::core settle::io nlohmann_json::nlohmann_json
                                            GTest::gtest_main)
@@ -65,6 +66,10 @@ add_test(NAME cli_shape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_shape.sh $<
 add_test(NAME cli_demo COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_demo.sh $<TARGET_FILE:settle_cli>)
 add_test(NAME cli_calibrate COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_calibrate.sh $<TARGET_FILE:settle_cli>)
 add_test(NAME cli_identify COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_identify.sh $<TARGET_FILE:settle_cli>)
+# settle tune: its worst-case residuals against an independent evaluation, on the measured beams
+# too when ../shared/data is there.
+add_test(NAME cli_tune COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_tune.sh $<TARGET_FILE:settle_cli>
+                               ${PROJECT_SOURCE_DIR}/../shared/data)
 
 # settle::robot_io: wire formats, checks, and the drivers against the mock controllers on
 # loopback (every fault of docs/robots.md). No twin: the mocks use FollowerPlant.

@@ -14,6 +14,7 @@ add_executable(settle_cli
   cmd_calibrate.cpp
   cmd_identify.cpp
   cmd_run.cpp
+  cmd_tune.cpp
 )
 set_target_properties(settle_cli PROPERTIES OUTPUT_NAME settle RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_link_libraries(settle_cli PRIVATE settle::core settle::io settle::twin settle::robot_io nlohmann_json::nlohmann_json CLI11::CLI11)

@@ -11,6 +11,7 @@
 #include <iostream>
 #include <limits>
 #include <memory>
+#include <sstream>
 
 #include "settle/error.hpp"
 #include "settle/io.hpp"
@@ -156,6 +157,45 @@ CLI::Validator non_negative_count() {
 Range parse_band(const std::string& text, const std::string& what) {
   const auto [lo, hi] = parse_pair(text, what, false);
   return {lo, hi};
+}
+
+void check_record_options(const std::string& time, const std::optional<double>& rate_hz,
+                          const std::string& rate_option) {
+  if (!time.empty() && rate_hz)
+    throw InvalidArgument("give either --time or " + rate_option + ", not both");
+  if (rate_hz && !(*rate_hz > 0.0 && *rate_hz <= 1e9))
+    throw InvalidArgument(rate_option + " " + format_number(*rate_hz) + " must be in (0, 1e9] Hz");
+}
+
+RecordColumns record_columns(const CsvTable& table, const std::string& time,
+                             const std::optional<double>& rate_hz, const std::string& signal,
+                             const std::string& rate_option) {
+  const bool uniform = rate_hz.has_value();
+  const std::string time_name = time.empty() ? "time_s" : time;
+  if (uniform && table.has(time_name))
+    throw InvalidArgument(table.source + " has a " + time_name + " column: " + rate_option +
+                          " is for a file without one; leave it out "
+                          "(or name the time column with --time and no rate)");
+  RecordColumns out;
+  if (uniform) {
+    for (std::size_t i = 0; i < table.rows(); ++i)
+      out.time_s.push_back(static_cast<double>(i) / *rate_hz);
+  } else {
+    out.time_s = table.column(time_name);
+  }
+  std::stringstream names(signal);
+  for (std::string name; std::getline(names, name, ',');) out.signals.push_back(name);
+  if (out.signals.empty()) {
+    for (const std::string& c : table.columns) {
+      if (c != time_name || uniform) {
+        out.signals.push_back(c);
+        break;
+      }
+    }
+    if (out.signals.empty())
+      throw InvalidData(table.source + ": no column to identify besides '" + time_name + "'");
+  }
+  return out;
 }
 
 void flush_stdout() {

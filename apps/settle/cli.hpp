@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "settle/design.hpp"
+#include "settle/io.hpp"
 
 namespace settle::cli {
 
@@ -74,6 +75,7 @@ void register_calibrate(CLI::App& app);
 void register_identify(CLI::App& app);
 void register_run(CLI::App& app);
 void register_record(CLI::App& app);
+void register_tune(CLI::App& app);
 
 /// A check for an option read into an unsigned count: rejects a leading minus sign (the
 /// conversion would wrap "-1" to 18446744073709551615) with a message naming the value.
@@ -81,6 +83,27 @@ CLI::Validator non_negative_count();
 
 /// Parses a band "LO:HI" [Hz] given to option `what`; throws InvalidArgument if malformed.
 Range parse_band(const std::string& text, const std::string& what);
+
+/// The time stamps and signal columns of an accelerometer record (settle identify, tune).
+struct RecordColumns {
+  /// Time of every row [s]: the time column, or row / rate for a uniformly sampled file.
+  std::vector<double> time_s;
+  /// The signal columns to identify, at least one.
+  std::vector<std::string> signals;
+};
+
+/// Checks a record's --time / rate options before the file is read: not both, and the rate
+/// (option `rate_option`) in (0, 1e9] Hz. Throws InvalidArgument.
+void check_record_options(const std::string& time, const std::optional<double>& rate_hz,
+                          const std::string& rate_option);
+
+/// The record's columns: `time` names the time column (empty: time_s) unless `rate_hz` samples
+/// a file without one uniformly from 0; `signal` lists columns "A,B,C" (empty: the first column
+/// that is not the time). Throws InvalidArgument for a rate with a file that has a time column,
+/// InvalidData for a missing column.
+RecordColumns record_columns(const CsvTable& table, const std::string& time,
+                             const std::optional<double>& rate_hz, const std::string& signal,
+                             const std::string& rate_option);
 
 /// Flushes stdout; throws IoError with the reason when what was written did not get through
 /// (a full disk, a closed descriptor), so that a lost result is never exit 0.

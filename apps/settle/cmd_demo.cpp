@@ -76,24 +76,11 @@ std::string fmt(const char* f, double v) {
   return b;
 }
 
-// One colour per method across every figure of the report (a shaper keeps its colour from the
-// residual traces to the sensitivity curves and the delay plot).
-std::string colour_of(const std::string& method) {
-  static const std::pair<const char*, const char*> kColours[] = {
-      {"none", "#444444"},    {"zv", "#1f77b4"},    {"zvd", "#d62728"},
-      {"ei", "#2ca02c"},      {"ei2", "#9467bd"},   {"ei3", "#ff7f0e"},
-      {"si", "#17becf"},      {"model", "#000000"}, {"model+zv", "#e377c2"},
-      {"zvd*zvd", "#8c564b"}, {"ei*ei", "#bcbd22"}, {"ei2*ei2", "#7f7f7f"}};
-  for (const auto& [name, colour] : kColours)
-    if (method == name) return colour;
-  return "";  // the plot's palette
-}
-
 // Decimates a trace for plotting (every k-th point so at most ~1500 remain).
 PlotSeries trace_series(const MoveMetrics& m, const std::string& label) {
   PlotSeries s;
   s.label = label;
-  s.color = colour_of(label);
+  s.color = method_colour(label);
   const std::size_t k = std::max<std::size_t>(1, m.trace_time_s.size() / 1500);
   for (std::size_t i = 0; i < m.trace_time_s.size(); i += k) {
     s.x.push_back(m.trace_time_s[i]);
@@ -123,7 +110,7 @@ Plot sensitivity_plot(const std::string& title, const std::vector<Shaper>& shape
   for (const Shaper& s : shapers) {
     PlotSeries ser;
     ser.label = s.name;
-    ser.color = colour_of(s.name);
+    ser.color = method_colour(s.name);
     for (int i = 0; i <= 300; ++i) {
       const double r = 0.5 + i / 300.0;
       ser.x.push_back(r);
@@ -694,7 +681,7 @@ void run_demo(const DemoArgs& args) {
     tradeoff.series.push_back(PlotSeries{s.shaper,
                                          {s.median_delay_s, s.median_delay_s},
                                          {100 * s.median_reduction, 100 * s.p10_reduction},
-                                         colour_of(s.shaper),
+                                         method_colour(s.shaper),
                                          true,
                                          3.0});
     tradeoff.x_max =

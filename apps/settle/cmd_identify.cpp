@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
-#include <sstream>
 
 #include "cli.hpp"
 #include "settle/error.hpp"
@@ -30,14 +29,6 @@ struct IdentifyArgs {
   std::size_t stop = 0;
   Format format = Format::text;
 };
-
-std::vector<std::string> split_names(const std::string& text) {
-  std::vector<std::string> names;
-  std::stringstream in(text);
-  std::string name;
-  while (std::getline(in, name, ',')) names.push_back(name);
-  return names;
-}
 
 std::string fixed(double value, int digits) {
   char buffer[64];
@@ -158,37 +149,12 @@ void register_identify(CLI::App& app) {
     options.sensor_range = args->sensor_range;
     options.quantum = args->lsb;
     options.validate();
-    if (!args->time.empty() && args->sample_rate_hz)
-      throw InvalidArgument("give either --time or --sample-rate-hz, not both");
-    if (args->sample_rate_hz && !(*args->sample_rate_hz > 0.0 && *args->sample_rate_hz <= 1e9))
-      throw InvalidArgument("--sample-rate-hz " + format_number(*args->sample_rate_hz) +
-                            " must be in (0, 1e9] Hz");
-
+    check_record_options(args->time, args->sample_rate_hz, "--sample-rate-hz");
     const CsvTable table = read_csv(args->file);
-    const bool uniform = args->sample_rate_hz.has_value();
-    const std::string time_name = args->time.empty() ? "time_s" : args->time;
-    if (uniform && table.has(time_name))
-      throw InvalidArgument(table.source + " has a " + time_name +
-                            " column: --sample-rate-hz is for a file without one; leave it out "
-                            "(or name the time column with --time and no rate)");
-    std::vector<double> time;
-    if (uniform) {
-      for (std::size_t i = 0; i < table.rows(); ++i)
-        time.push_back(static_cast<double>(i) / *args->sample_rate_hz);
-    } else {
-      time = table.column(time_name);
-    }
-    std::vector<std::string> signals = split_names(args->signal);
-    if (signals.empty()) {
-      for (const std::string& c : table.columns) {
-        if (c != time_name || uniform) {
-          signals.push_back(c);
-          break;
-        }
-      }
-      if (signals.empty())
-        throw InvalidData(table.source + ": no column to identify besides '" + time_name + "'");
-    }
+    const RecordColumns record =
+        record_columns(table, args->time, args->sample_rate_hz, args->signal, "--sample-rate-hz");
+    const std::vector<double>& time = record.time_s;
+    const std::vector<std::string>& signals = record.signals;
     IdentifyResult result;
     if (!args->joints.empty()) {
       if (signals.size() != 1)

@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
   register_identify(app);
   register_run(app);
   register_record(app);
+  register_tune(app);
   try {
     // CLI11 answers "A subcommand is required" to `settle bogus` and `settle --nope`: name the
     // word instead.

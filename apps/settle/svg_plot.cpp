@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <utility>
 
 namespace settle::cli {
 namespace {
@@ -57,6 +58,17 @@ std::string html_escape(const std::string& text) {
     }
   }
   return out;
+}
+
+std::string method_colour(const std::string& method) {
+  static const std::pair<const char*, const char*> kColours[] = {
+      {"none", "#444444"},    {"zv", "#1f77b4"},    {"zvd", "#d62728"},    {"zvdd", "#e7ba52"},
+      {"zvddd", "#393b79"},   {"mzv", "#637939"},   {"ei", "#2ca02c"},     {"ei2", "#9467bd"},
+      {"ei3", "#ff7f0e"},     {"si", "#17becf"},    {"model", "#000000"},  {"model+zv", "#e377c2"},
+      {"zvd*zvd", "#8c564b"}, {"ei*ei", "#bcbd22"}, {"ei2*ei2", "#7f7f7f"}};
+  for (const auto& [name, colour] : kColours)
+    if (method == name) return colour;
+  return "";
 }
 
 std::string render_svg(const Plot& plot) {

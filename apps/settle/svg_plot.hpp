@@ -31,6 +31,11 @@ struct Plot {
 /// Renders the plot as an inline <svg> element.
 std::string render_svg(const Plot& plot);
 
+/// One colour per method (a shaper design, "none", a model command) across every figure of
+/// every report (demo, tune), so a shaper keeps its colour; "" for a name it does not know
+/// (the plot's palette then picks one).
+std::string method_colour(const std::string& method);
+
 /// Escapes text for HTML/SVG content.
 std::string html_escape(const std::string& text);
 

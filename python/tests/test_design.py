@@ -82,3 +82,22 @@ def test_residual_curve_is_vectorised_over_frequency_and_damping(rng):
     np.testing.assert_allclose(s.residual(fs), vs, rtol=1e-12, atol=1e-15)
     with pytest.raises(settle.InvalidArgument, match="damping ratio"):
         s.residual(np.array([5.0, 6.0]), np.array([0.1, 1.5]))
+
+
+def test_tune_recommends_the_shortest_shaper_within_the_tolerance(rng):
+    mode = settle.Mode(float(rng.uniform(4, 15)), float(rng.uniform(0.005, 0.03)))
+    t = settle.tune(mode, 0.01 * mode.frequency_hz, 0.002, margin=0.1, sample_rate_hz=500.0)
+    lo, hi = t.band_hz
+    assert lo <= 0.9 * mode.frequency_hz + 1e-12 and hi >= 1.1 * mode.frequency_hz - 1e-12
+    delays = [c.delay_s for c in t.candidates]
+    assert delays == sorted(delays) and len(t.candidates) == 9
+    f = np.linspace(lo, hi, 4001)
+    for c in t.candidates:  # the worst case against the vectorised residual
+        dense = max(c.shaper.residual(f, z).max() for z in np.linspace(*t.damping_range, 5))
+        assert dense * (1 - 1e-9) <= c.worst.residual <= dense * (1 + 1e-4) + 1e-12
+    meeting = [c for c in t.candidates if c.worst.residual <= 0.05 * (1 + 1e-6)]
+    if meeting:
+        assert t.recommendation.shaper.name == meeting[0].shaper.name
+        assert t.reason.startswith(meeting[0].shaper.name)
+    else:
+        assert t.recommendation.worst.residual == min(c.worst.residual for c in t.candidates)
