@@ -34,6 +34,15 @@ std::vector<std::vector<double>> array_to_columns(const Array& a, const char* wh
 /// A (rows, columns) array as one vector per row.
 std::vector<std::vector<double>> array_to_rows(const Array& a, const char* what);
 
+/// One double member of every element of a list as an array: field_array<&Sample::mass_kg>(v).
+template <auto Field, typename T>
+Array field_array(const std::vector<T>& list) {
+  std::vector<double> out;
+  out.reserve(list.size());
+  for (const T& e : list) out.push_back(e.*Field);
+  return to_array(out);
+}
+
 void bind_core(py::module_& m);
 void bind_identify(py::module_& m);
 void bind_trajectory(py::module_& m);

@@ -12,13 +12,6 @@ namespace settle::python {
 
 namespace {
 
-template <typename Get>
-Array mode_field(const IdentifyResult& r, Get get) {
-  std::vector<double> out;
-  for (const IdentifiedMode& mode : r.modes) out.push_back(get(mode));
-  return to_array(out);
-}
-
 IdentifyOptions make_options(const std::string& method, std::size_t modes,
                              std::optional<std::pair<double, double>> band_hz,
                              std::optional<double> start_s, std::optional<double> end_s,
@@ -101,25 +94,24 @@ void bind_identify(py::module_& m) {
       .def_property_readonly(
           "frequency_hz",
           [](const IdentifyResult& r) {
-            return mode_field(r, [](auto& x) { return x.frequency_hz; });
+            return field_array<&IdentifiedMode::frequency_hz>(r.modes);
           },
           "Every mode's frequency [Hz] as an array")
       .def_property_readonly("damping_ratio",
                              [](const IdentifyResult& r) {
-                               return mode_field(r, [](auto& x) { return x.damping_ratio; });
+                               return field_array<&IdentifiedMode::damping_ratio>(r.modes);
                              })
       .def_property_readonly("frequency_std_hz",
                              [](const IdentifyResult& r) {
-                               return mode_field(r, [](auto& x) { return x.frequency_std_hz; });
+                               return field_array<&IdentifiedMode::frequency_std_hz>(r.modes);
                              })
       .def_property_readonly("damping_std",
                              [](const IdentifyResult& r) {
-                               return mode_field(r, [](auto& x) { return x.damping_std; });
+                               return field_array<&IdentifiedMode::damping_std>(r.modes);
                              })
-      .def_property_readonly("amplitude",
-                             [](const IdentifyResult& r) {
-                               return mode_field(r, [](auto& x) { return x.amplitude; });
-                             })
+      .def_property_readonly(
+          "amplitude",
+          [](const IdentifyResult& r) { return field_array<&IdentifiedMode::amplitude>(r.modes); })
       .def(
           "to_json", [](const IdentifyResult& r) { return identify_result_to_json(r); },
           "settle identify --format json's document");

@@ -24,13 +24,6 @@ JointPose joint_pose(const Array& a) {
   return p;
 }
 
-template <typename Get>
-Array sample_field(const CalibrationDataset& d, Get get) {
-  std::vector<double> out;
-  for (const CalibrationSample& s : d.samples) out.push_back(get(s));
-  return to_array(out);
-}
-
 CalibrationDataset dataset_from_arrays(const Array& pose_rad, const Array& payload_kg,
                                        const Array& frequency_hz, const Array& damping_ratio,
                                        std::optional<Array> frequency_std_hz,
@@ -124,22 +117,22 @@ void bind_models(py::module_& m) {
                              })
       .def_property_readonly("payload_kg",
                              [](const CalibrationDataset& d) {
-                               return sample_field(d, [](auto& s) { return s.payload_kg; });
+                               return field_array<&CalibrationSample::payload_kg>(d.samples);
                              })
       .def_property_readonly("frequency_hz",
                              [](const CalibrationDataset& d) {
-                               return sample_field(d, [](auto& s) { return s.frequency_hz; });
+                               return field_array<&CalibrationSample::frequency_hz>(d.samples);
                              })
       .def_property_readonly("damping_ratio",
                              [](const CalibrationDataset& d) {
-                               return sample_field(d, [](auto& s) { return s.damping_ratio; });
+                               return field_array<&CalibrationSample::damping_ratio>(d.samples);
                              })
       .def_property_readonly("frequency_std_hz",
                              [](const CalibrationDataset& d) {
-                               return sample_field(d, [](auto& s) { return s.frequency_std_hz; });
+                               return field_array<&CalibrationSample::frequency_std_hz>(d.samples);
                              })
       .def_property_readonly("damping_std", [](const CalibrationDataset& d) {
-        return sample_field(d, [](auto& s) { return s.damping_std; });
+        return field_array<&CalibrationSample::damping_std>(d.samples);
       });
   m.def("read_calibration_dataset", &read_calibration_dataset, py::arg("path"),
         "A dataset CSV (settle calibrate's output)");

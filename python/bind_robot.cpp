@@ -84,16 +84,11 @@ void bind_robot(py::module_& m) {
   py::class_<ModalAnalysis>(m, "ModalAnalysis")
       .def_readonly("rest", &ModalAnalysis::rest)
       .def_readonly("modes", &ModalAnalysis::modes, "Ascending in frequency")
-      .def_property_readonly("frequency_hz",
-                             [](const ModalAnalysis& a) {
-                               std::vector<double> f;
-                               for (const auto& e : a.modes) f.push_back(e.frequency_hz);
-                               return to_array(f);
-                             })
+      .def_property_readonly(
+          "frequency_hz",
+          [](const ModalAnalysis& a) { return field_array<&ElasticMode::frequency_hz>(a.modes); })
       .def_property_readonly("damping_ratio", [](const ModalAnalysis& a) {
-        std::vector<double> z;
-        for (const auto& e : a.modes) z.push_back(e.damping_ratio);
-        return to_array(z);
+        return field_array<&ElasticMode::damping_ratio>(a.modes);
       });
 
   py::class_<Robot>(m, "Robot", "A loaded robot with its payload (MuJoCo)")

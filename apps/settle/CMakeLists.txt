@@ -12,7 +12,7 @@ add_executable(settle_cli
   trajectory_output.cpp
   cmd_evaluate.cpp cmd_demo.cpp
   cmd_calibrate.cpp
-  cmd_identify.cpp
+  cmd_identify.cpp identify_options.cpp
   cmd_run.cpp
   cmd_tune.cpp
 )

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "cli.hpp"
+#include "identify_options.hpp"
 #include "settle/error.hpp"
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
@@ -18,13 +19,8 @@ struct IdentifyArgs {
   std::string signal;
   std::string time;
   std::optional<double> sample_rate_hz;
-  std::string method = "auto";
+  IdentifyCliOptions identify;
   std::size_t modes = 0;
-  std::string band_hz;
-  std::optional<double> start_s;
-  std::optional<double> end_s;
-  double sensor_range = 0.0;
-  double lsb = 0.0;
   std::vector<std::string> joints;
   std::size_t stop = 0;
   Format format = Format::text;
@@ -107,28 +103,12 @@ void register_identify(CLI::App& app) {
   cmd->add_option("--sample-rate-hz", args->sample_rate_hz,
                   "Sample rate [Hz] of a uniformly sampled file without a time column (a usage "
                   "error with a file that has one)");
-  std::string methods;
-  for (IdentifyMethod m : kAllIdentifyMethods)
-    methods += (methods.empty() ? "" : ", ") + std::string(to_string(m));
-  cmd->add_option("--method", args->method, "Estimator: " + methods)->capture_default_str();
+  add_identify_options(*cmd, args->identify);
   cmd->add_option("--modes", args->modes,
                   "Number of modes wanted, the most important by displacement amplitude "
                   "(0: every significant one); reported by frequency, the largest displacement "
                   "flagged dominant")
       ->check(non_negative_count())
-      ->capture_default_str();
-  cmd->add_option("--band-hz", args->band_hz, "Only modes in the band LO:HI [Hz]");
-  cmd->add_option("--start-s", args->start_s,
-                  "The decay window starts exactly at this time [s] (default: found in the "
-                  "record, after the motion)");
-  cmd->add_option("--end-s", args->end_s, "The decay window ends no later than this [s]");
-  cmd->add_option("--sensor-range", args->sensor_range,
-                  "Sensor range in signal units (samples at or beyond it are clipped); "
-                  "0 detects clipping from the samples")
-      ->capture_default_str();
-  cmd->add_option("--lsb", args->lsb,
-                  "Quantisation step in signal units (e.g. 0.000488 for 0.488 mg/LSB in g); "
-                  "0 detects it")
       ->capture_default_str();
   cmd->add_option("--joint", args->joints,
                   "Joint command column [rad], repeated: identify the decay after each stop");
@@ -140,14 +120,8 @@ void register_identify(CLI::App& app) {
     // Options that would otherwise be ignored.
     if (cmd->count("--stop") > 0 && args->joints.empty())
       throw InvalidArgument("--stop picks a stop of the --joint commands; give --joint");
-    IdentifyOptions options;
-    options.method = parse_identify_method(args->method);
+    IdentifyOptions options = to_identify_options(args->identify);
     options.modes = args->modes;
-    if (!args->band_hz.empty()) options.band_hz = parse_band(args->band_hz, "--band-hz");
-    options.start_s = args->start_s;
-    options.end_s = args->end_s;
-    options.sensor_range = args->sensor_range;
-    options.quantum = args->lsb;
     options.validate();
     check_record_options(args->time, args->sample_rate_hz, "--sample-rate-hz");
     const CsvTable table = read_csv(args->file);

@@ -12,8 +12,10 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <sstream>
+#include <utility>
 
 #include "cli.hpp"
+#include "identify_options.hpp"
 #include "settle/error.hpp"
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
@@ -28,12 +30,7 @@ struct TuneArgs {
   std::string signal;
   std::string time;
   std::optional<double> record_rate_hz;
-  std::string method = "auto";
-  std::string band_hz;
-  std::optional<double> start_s;
-  std::optional<double> end_s;
-  double sensor_range = 0.0;
-  double lsb = 0.0;
+  IdentifyCliOptions identify;
   double sample_rate_hz = 0.0;
   double margin_percent = 10.0;
   double vtol = 0.05;
@@ -87,6 +84,20 @@ std::vector<double> spectrum(const std::vector<double>& t, const std::vector<dou
     out.push_back(std::abs(acc));
   }
   return out;
+}
+
+// A report figure: 900 px wide, with its title, axis labels and (NaN: automatic) y range.
+Plot figure(std::string title, std::string x_label, std::string y_label, int height_px,
+            double y_min = Plot::kAuto, double y_max = Plot::kAuto) {
+  Plot p;
+  p.title = std::move(title);
+  p.x_label = std::move(x_label);
+  p.y_label = std::move(y_label);
+  p.width_px = 900;
+  p.height_px = height_px;
+  p.y_min = y_min;
+  p.y_max = y_max;
+  return p;
 }
 
 double db(double v, double reference) {
@@ -190,14 +201,8 @@ std::string tune_report(const std::string& source, const std::string& signal,
   for (int i = 0; i <= 800; ++i) f.push_back(top_hz * i / 800.0);
   const auto sx = spectrum(tk, xk, f), sm = spectrum(tk, mk, f);
   const double ref = std::max(*std::max_element(sx.begin(), sx.end()), 1e-300);
-  Plot spec;
-  spec.title = "Spectrum of the decay window";
-  spec.x_label = "frequency [Hz]";
-  spec.y_label = "magnitude [dB re peak]";
-  spec.width_px = 900;
-  spec.height_px = 340;
-  spec.y_min = -80;
-  spec.y_max = 5;
+  Plot spec = figure("Spectrum of the decay window", "frequency [Hz]", "magnitude [dB re peak]",
+                     340, -80, 5);
   PlotSeries rec{"record", f, {}, "#444444"}, mod{"fitted model", f, {}, "#d62728"};
   for (std::size_t i = 0; i < f.size(); ++i) {
     rec.y.push_back(db(sx[i], ref));
@@ -217,26 +222,14 @@ std::string tune_report(const std::string& source, const std::string& signal,
   const auto first = [shown](const std::vector<double>& v) {
     return std::vector<double>(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(shown));
   };
-  Plot decay;
-  decay.title = "Free decay and the identified model";
-  decay.x_label = "time [s]";
-  decay.y_label = signal + " minus offset [signal units]";
-  decay.width_px = 900;
-  decay.height_px = 320;
+  Plot decay = figure("Free decay and the identified model", "time [s]",
+                      signal + " minus offset [signal units]", 320);
   decay.series = {{"fitted model", first(ts), first(fit), "#d62728", false, 2.4},
                   {"record", first(ts), first(xs), "#444444", false, 0.9}};
 
-
-
   // Figure 3: every shaper's residual over 0.5–1.5× the mode, in dB, with the band.
-  Plot curves;
-  curves.title = "Residual vibration of each shaper";
-  curves.x_label = "mode frequency [Hz]";
-  curves.y_label = "residual V [dB] (0 dB = unshaped)";
-  curves.width_px = 900;
-  curves.height_px = 440;
-  curves.y_min = -60;
-  curves.y_max = 5;
+  Plot curves = figure("Residual vibration of each shaper", "mode frequency [Hz]",
+                       "residual V [dB] (0 dB = unshaped)", 440, -60, 5);
   const double lo = std::min(0.5 * t.mode.frequency_hz, 0.9 * t.band_hz.low);
   const double hi = std::max(1.5 * t.mode.frequency_hz, 1.1 * t.band_hz.high);
   for (const TuneCandidate& c : t.candidates) {
@@ -292,8 +285,7 @@ std::string tune_report(const std::string& source, const std::string& signal,
          "<figcaption>The record's spectrum over the decay window (Hann window) and the "
          "identified model's: the model's peaks should sit on the record's.</figcaption>"
          "</figure>\n<figure>" +
-         render_svg(decay) +
-         "<figcaption>The first " + fmt("%.2f", shown_s) +
+         render_svg(decay) + "<figcaption>The first " + fmt("%.2f", shown_s) +
          " s of the decay window as recorded (grey) and the fitted sum of damped oscillations "
          "(red) under it.</figcaption></figure>\n<figure>" +
          render_svg(curves) +
@@ -331,17 +323,7 @@ void register_tune(CLI::App& app) {
   cmd->add_option("--time", args->time, "Time column [s] (default: time_s)");
   cmd->add_option("--record-rate-hz", args->record_rate_hz,
                   "Sample rate [Hz] of a uniformly sampled record without a time column");
-  std::string methods;
-  for (IdentifyMethod m : kAllIdentifyMethods)
-    methods += (methods.empty() ? "" : ", ") + std::string(to_string(m));
-  cmd->add_option("--method", args->method, "Estimator: " + methods)->capture_default_str();
-  cmd->add_option("--band-hz", args->band_hz, "Identify only modes in the band LO:HI [Hz]");
-  cmd->add_option("--start-s", args->start_s, "The decay window starts exactly here [s]");
-  cmd->add_option("--end-s", args->end_s, "The decay window ends no later than this [s]");
-  cmd->add_option("--sensor-range", args->sensor_range, "Sensor range in signal units (0: detect)")
-      ->capture_default_str();
-  cmd->add_option("--lsb", args->lsb, "Quantisation step in signal units (0: detect)")
-      ->capture_default_str();
+  add_identify_options(*cmd, args->identify);
   cmd->add_option("--sample-rate-hz", args->sample_rate_hz,
                   "Command rate [Hz] the shapers are put on (0: continuous time)")
       ->capture_default_str();
@@ -361,13 +343,7 @@ void register_tune(CLI::App& app) {
   cmd->add_option("--report", args->report, "Write an HTML report (inline SVG) to this file");
   add_format_option(*cmd, args->format);
   cmd->callback([args] {
-    IdentifyOptions options;
-    options.method = parse_identify_method(args->method);
-    if (!args->band_hz.empty()) options.band_hz = parse_band(args->band_hz, "--band-hz");
-    options.start_s = args->start_s;
-    options.end_s = args->end_s;
-    options.sensor_range = args->sensor_range;
-    options.quantum = args->lsb;
+    const IdentifyOptions options = to_identify_options(args->identify);
     options.validate();
     TuneOptions tune_options;
     if (!(args->margin_percent >= 0.0 && args->margin_percent <= 90.0))
