@@ -101,8 +101,9 @@ add_test(NAME cli_robustness COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_robust
 # settle as another project's dependency (tests/package.sh, tests/consumer): installed and found
 # with find_package(settle) (seconds: no rebuild), and through add_subdirectory (compiles
 # settle::core and settle::robot again, shared: about a minute on 2 cores (56 s), both cores, hence
-# PROCESSORS 2). Not in a sanitizer build, whose static libraries a plain consumer cannot link.
-if(PROJECT_IS_TOP_LEVEL AND NOT SETTLE_SANITIZE)
+# PROCESSORS 2). Not in a sanitizer build (ASan or TSan), whose static libraries a plain consumer
+# cannot link.
+if(PROJECT_IS_TOP_LEVEL AND NOT SETTLE_SANITIZE AND NOT SETTLE_SANITIZE_THREAD)
   foreach(mode install subdirectory)
     add_test(NAME package_${mode}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package.sh ${mode} ${PROJECT_SOURCE_DIR}
