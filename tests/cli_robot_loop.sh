@@ -135,7 +135,9 @@ print(m[0]["amplitude"] if m else 0)' "$tmp/decay.json"
 plain=$(residual "$tmp/plain.csv")
 shaped=$(residual "$tmp/shaped_log.csv")
 echo "first-mode amplitude after the move: unshaped $plain, shaped $shaped (m/s^2)"
-awk -v p="$plain" -v s="$shaped" 'BEGIN { exit !(p > 0.1 && s < 0.3 * p) }' ||
+# The unshaped move must excite the mode (measured 0.095-0.110 m/s^2 over runs, which vary with
+# the real-time loop's timing; 0.05 is ten times the identification's noise floor here).
+awk -v p="$plain" -v s="$shaped" 'BEGIN { exit !(p > 0.05 && s < 0.3 * p) }' ||
   { echo "FAIL: the shaped move leaves $shaped of the unshaped $plain in the first mode"; fail=1; }
 
 kill -INT $mock_pid
