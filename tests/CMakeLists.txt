@@ -70,6 +70,10 @@ add_test(NAME cli_identify COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_identify
 # too when ../shared/data is there.
 add_test(NAME cli_tune COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_tune.sh $<TARGET_FILE:settle_cli>
                                ${PROJECT_SOURCE_DIR}/../shared/data)
+# The tune report rendered by headless Chromium; skipped (exit 77) where it is not installed.
+add_test(NAME cli_report_render COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_report_render.sh
+                                        $<TARGET_FILE:settle_cli>)
+set_tests_properties(cli_report_render PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
 
 # settle::robot_io: wire formats, checks, and the drivers against the mock controllers on
 # loopback (every fault of docs/robots.md). No twin: the mocks use FollowerPlant.
