@@ -99,6 +99,31 @@ expect_error 2 "one --signal column" "several signals" -- tune "$tmp/decay.csv" 
 expect_error 4 "noise.csv" "nothing to tune to" -- tune "$tmp/noise.csv"
 expect_error 3 "nowhere" "unwritable report" -- tune "$tmp/decay.csv" --report "$tmp/nowhere/r.html"
 
+# From a pose model (--model) instead of a record: a quadratic model fitted to a synthetic
+# dataset (q2, q3 and the payload varied); the predicted mode is tuned for, checked by the same
+# independent evaluation, and a query far outside the calibration is refused.
+awk 'BEGIN { print "q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,payload_kg,frequency_hz,damping_ratio,frequency_std_hz,damping_std,quality,identified"
+  for (m = 0; m <= 16; m += 8) for (a = 0; a <= 6; a++) for (b = 0; b <= 6; b++) {
+    q2 = a * 0.25; q3 = b * 0.25 - 0.5
+    f = 10 + 2 * sin(q2) - 0.3 * cos(q3) - 0.15 * m + 0.01 * ((a * 7 + b * 3 + m) % 5 - 2)
+    printf "0,%.6f,%.6f,0,0,0,%g,%.6f,0.02,0.01,0.0005,0.99,1\n", q2, q3, m, f } }' >"$tmp/data.csv"
+expect_code 0 "fit a model for tune" -- fit "$tmp/data.csv" --model quadratic --folds 0 -o "$tmp/m.json"
+expect_code 0 "tune --model json" -- tune --model "$tmp/m.json" --pose-deg 0,40,0,0,0,0 --payload-kg 8 \
+  --sample-rate-hz 500 --format json --report "$tmp/rm.html"
+cp "$tmp/out" "$tmp/model_tune.json"
+check_tune "$tmp/model_tune.json"
+expect_in "$tmp/model_tune.json" '"kind": "quadratic"' "tune --model names the model kind"
+[ "$(grep -c '<svg' "$tmp/rm.html")" = 1 ] || { echo "FAIL: a model's report has the one shaper figure"; fail=1; }
+expect_code 0 "tune --model text" -- tune --model "$tmp/m.json" --pose-deg 0,40,0,0,0,0 --payload-kg 8
+expect_in "$tmp/out" "(predicted)" "text says the mode is predicted"
+expect_error 2 "allow-extrapolation" "a prediction far outside the calibration" \
+  -- tune --model "$tmp/m.json" --pose-deg 0,350,-160,0,0,0 --payload-kg 16
+expect_error 2 "needs --pose-deg and --payload-kg" "tune --model without a pose" -- tune --model "$tmp/m.json"
+expect_error 2 "not both" "a record and a model" \
+  -- tune "$tmp/decay.csv" --model "$tmp/m.json" --pose-deg 0,0,0,0,0,0 --payload-kg 1
+expect_error 2 "--pose-deg applies to --model" "a pose with a record" -- tune "$tmp/decay.csv" --pose-deg 0,0,0,0,0,0
+expect_error 2 "needs a record FILE" "neither a record nor a model" -- tune
+
 # The measured beams: the same independent evaluation, at a 250 Hz command rate.
 if [ -n "$shared" ] && [ -d "$shared/free-decay" ]; then
   for beam in steel aluminium; do

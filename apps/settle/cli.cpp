@@ -11,6 +11,7 @@
 #include <iostream>
 #include <limits>
 #include <memory>
+#include <numbers>
 #include <sstream>
 
 #include "settle/error.hpp"
@@ -214,6 +215,46 @@ void write_output(const std::string& path, const std::string& content) {
     flush_stdout();
   } else {
     write_file_atomic(path, content);
+  }
+}
+
+JointPose parse_pose_deg(const std::string& text) {
+  std::vector<double> angles;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = text.find(',', start);
+    const std::string field =
+        text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    double value = 0.0;
+    const auto [ptr, ec] = std::from_chars(field.data(), field.data() + field.size(), value);
+    if (field.empty() || ec != std::errc() || ptr != field.data() + field.size() ||
+        !std::isfinite(value)) {
+      throw InvalidArgument("--pose-deg: '" + field + "' is not a finite angle in degrees");
+    }
+    angles.push_back(value);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  if (angles.size() != kPoseJointCount) {
+    throw InvalidArgument("--pose-deg: " + std::to_string(angles.size()) +
+                          " angles given, a pose has 6 (joint 1 to joint 6, degrees)");
+  }
+  JointPose pose{};
+  for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = angles[j] * std::numbers::pi / 180.0;
+  return pose;
+}
+
+void check_prediction(const ModePrediction& p, const std::string& where) {
+  constexpr double kMaxRelativeStd = 0.25;
+  if (p.clamped || !(p.frequency_std_hz <= kMaxRelativeStd * p.frequency_hz)) {
+    char line[320];
+    std::snprintf(line, sizeof line,
+                  " the model predicts %.4g Hz +- %.4g Hz (1 std)%s, a spread above %.0f %% of "
+                  "the frequency: the pose is too far outside the calibration to shape for; "
+                  "calibrate there, or pass --allow-extrapolation",
+                  p.frequency_hz, p.frequency_std_hz,
+                  p.clamped ? ", clamped to the training range" : "", 100 * kMaxRelativeStd);
+    throw InvalidArgument(where + line);
   }
 }
 

@@ -11,6 +11,7 @@
 
 #include "settle/design.hpp"
 #include "settle/io.hpp"
+#include "settle/pose_model.hpp"
 
 namespace settle::cli {
 
@@ -52,6 +53,16 @@ void add_shaper_options(CLI::App& command, ShaperOptions& options, bool required
 /// Turns the parsed options into a design request; throws settle::InvalidArgument on
 /// inconsistent or malformed values.
 DesignRequest to_design_request(const ShaperOptions& options);
+
+/// Six comma-separated finite angles [deg] (--pose-deg) in radians; throws InvalidArgument
+/// naming the bad field or the count. The limits are the robot's (checked by the caller).
+JointPose parse_pose_deg(const std::string& text);
+
+/// Refuses (InvalidArgument: `where` followed by the prediction and the way out) a prediction
+/// clamped to the training range or whose 1-std spread exceeds 25 % of its frequency: far
+/// outside the calibration, where the model's widened std says it no longer knows
+/// (docs/trajectories.md). Callers skip it with --allow-extrapolation.
+void check_prediction(const ModePrediction& p, const std::string& where);
 
 /// Progress of a long run on stderr, as (done, total) units arrive: on a terminal one line
 /// redrawn in place ("label: done/total unit, rate/s, time left"); otherwise (a log file) a

@@ -26,34 +26,6 @@ struct PredictArgs {
   Format format = Format::text;
 };
 
-// Six comma-separated finite angles [deg] → radians; the limits are the robot's (checked by
-// the caller).
-JointPose parse_pose_deg(const std::string& text) {
-  std::vector<double> angles;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t comma = text.find(',', start);
-    const std::string field =
-        text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-    double value = 0.0;
-    const auto [ptr, ec] = std::from_chars(field.data(), field.data() + field.size(), value);
-    if (field.empty() || ec != std::errc() || ptr != field.data() + field.size() ||
-        !std::isfinite(value)) {
-      throw InvalidArgument("--pose-deg: '" + field + "' is not a finite angle in degrees");
-    }
-    angles.push_back(value);
-    if (comma == std::string::npos) break;
-    start = comma + 1;
-  }
-  if (angles.size() != kPoseJointCount) {
-    throw InvalidArgument("--pose-deg: " + std::to_string(angles.size()) +
-                          " angles given, a pose has 6 (joint 1 to joint 6, degrees)");
-  }
-  JointPose pose{};
-  for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = angles[j] * std::numbers::pi / 180.0;
-  return pose;
-}
-
 std::string fixed(double value, int digits) {
   char buffer[64];
   std::snprintf(buffer, sizeof buffer, "%.*f", digits, value);

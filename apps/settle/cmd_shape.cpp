@@ -34,26 +34,6 @@ struct ShapeArgs {
   bool allow_extrapolation = false;
 };
 
-// shape --model refuses a prediction whose 1-std spread exceeds this fraction of its frequency
-// (far outside the calibration, where the model's widened std says it no longer knows), or a
-// clamped one, unless --allow-extrapolation (docs/trajectories.md).
-constexpr double kMaxRelativeStd = 0.25;
-
-void check_prediction(const ModePrediction& p, std::size_t segment, bool allow) {
-  if (allow) return;
-  if (p.clamped || !(p.frequency_std_hz <= kMaxRelativeStd * p.frequency_hz)) {
-    char line[320];
-    std::snprintf(line, sizeof line,
-                  "shape --model: move %zu ends where the model predicts %.4g Hz +- %.4g Hz "
-                  "(1 std)%s, a spread above %.0f %% of the frequency: the pose is too far "
-                  "outside the calibration to shape for; calibrate there, or pass "
-                  "--allow-extrapolation",
-                  segment, p.frequency_hz, p.frequency_std_hz,
-                  p.clamped ? ", clamped to the training range" : "", 100 * kMaxRelativeStd);
-    throw InvalidArgument(line);
-  }
-}
-
 // settle shape --method model: the setpoints from the inversion of the physics model.
 void shape_with_model(const ShapeArgs& a, const CLI::App& cmd) {
   if (a.model.empty()) throw InvalidArgument("shape --method model needs --model PHYSICS.json");
@@ -198,7 +178,9 @@ std::vector<SegmentShaper> model_segments(const JointTrajectory& input, const Po
     JointPose pose{};
     for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = grid.positions_rad[j][ends[k]];
     const ModePrediction p = model.predict(pose, payload_kg);
-    check_prediction(p, k + 1, allow_extrapolation);
+    if (!allow_extrapolation) {
+      check_prediction(p, "shape --model: move " + std::to_string(k + 1) + " ends where");
+    }
     options.frequency_hz = p.frequency_hz;
     options.damping = format_number(p.damping_ratio);
     if (options.shaper == "si") {

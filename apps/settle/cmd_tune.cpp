@@ -38,6 +38,11 @@ struct TuneArgs {
   std::string shapers;
   std::string report;
   Format format = Format::text;
+  // From a pose model instead of a record.
+  std::string model;
+  std::string pose_deg;
+  std::optional<double> payload_kg;
+  bool allow_extrapolation = false;
 };
 
 std::string fmt(const char* f, double v) {
@@ -104,14 +109,13 @@ double db(double v, double reference) {
   return 20.0 * std::log10(std::max(v / reference, 1e-6));  // floored at −120 dB
 }
 
-std::string tune_text(const std::string& source, const std::string& signal,
-                      const IdentifyResult& id, const TuneResult& t) {
-  std::string out = "record    " + source + ": " + signal + ", decay " +
-                    fmt("%.4f", id.segment.start_s) + " .. " + fmt("%.4f", id.segment.end_s) +
-                    " s\n";
+// The text table; `head` names where the mode came from (its first lines) and `whose` says
+// whose mode it is ("dominant of 3", "predicted by the physics model").
+std::string tune_text(const std::string& head, const std::string& whose, const TuneResult& t) {
+  std::string out = head;
   out += "mode      " + fmt("%.5f", t.mode.frequency_hz) + " ± " + fmt("%.3g", t.frequency_std_hz) +
          " Hz, damping " + fmt("%.5f", t.mode.damping_ratio) + " ± " + fmt("%.3g", t.damping_std) +
-         " (dominant of " + std::to_string(id.modes.size()) + ")\n";
+         " (" + whose + ")\n";
   out += "band      " + fmt("%.4f", t.band_hz.low) + " - " + fmt("%.4f", t.band_hz.high) +
          " Hz (±" + fmt("%g", 100 * t.options.margin) + " % margin, ±" +
          fmt("%g", t.options.sigma_factor) + " sigma = ±" +
@@ -136,11 +140,8 @@ std::string tune_text(const std::string& source, const std::string& signal,
   return out;
 }
 
-nlohmann::ordered_json tune_json(const std::string& source, const std::string& signal,
-                                 const IdentifyResult& id, const TuneResult& t) {
-  nlohmann::ordered_json j;
-  j["record"] = source;
-  j["signal"] = signal;
+// The JSON result; `j` holds where the mode came from already.
+nlohmann::ordered_json tune_json(nlohmann::ordered_json j, const TuneResult& t) {
   j["mode"] = {{"frequency_hz", t.mode.frequency_hz},
                {"damping_ratio", t.mode.damping_ratio},
                {"frequency_std_hz", t.frequency_std_hz},
@@ -166,13 +167,13 @@ nlohmann::ordered_json tune_json(const std::string& source, const std::string& s
   }
   j["skipped"] = t.skipped;
   j["recommendation"] = {{"shaper", t.candidates[t.recommended].shaper.name}, {"reason", t.reason}};
-  j["identify"] = nlohmann::ordered_json::parse(identify_result_to_json(id, -1));
   return j;
 }
 
-std::string tune_report(const std::string& source, const std::string& signal,
-                        const std::vector<double>& time, const std::vector<double>& x,
-                        const IdentifyResult& id, const TuneResult& t) {
+// The record's two figures (its spectrum with the model's, the decay with its fit) as HTML.
+std::string record_figures(const std::string& signal, const std::vector<double>& time,
+                           const std::vector<double>& x, const IdentifyResult& id,
+                           const TuneResult& t) {
   const std::size_t b = id.segment.begin, e = std::min(id.segment.end, x.size());
   std::vector<double> ts(time.begin() + static_cast<std::ptrdiff_t>(b),
                          time.begin() + static_cast<std::ptrdiff_t>(e));
@@ -227,7 +228,20 @@ std::string tune_report(const std::string& source, const std::string& signal,
   decay.series = {{"fitted model", first(ts), first(fit), "#d62728", false, 2.4},
                   {"record", first(ts), first(xs), "#444444", false, 0.9}};
 
-  // Figure 3: every shaper's residual over 0.5–1.5× the mode, in dB, with the band.
+  return "<figure>" + render_svg(spec) +
+         "<figcaption>The record's spectrum over the decay window (Hann window) and the "
+         "identified model's: the model's peaks should sit on the record's.</figcaption>"
+         "</figure>\n<figure>" +
+         render_svg(decay) + "<figcaption>The first " + fmt("%.2f", shown_s) +
+         " s of the decay window as recorded (grey) and the fitted sum of damped oscillations "
+         "(red) under it.</figcaption></figure>\n";
+}
+
+// The report page: the recommendation, `about` (where the mode came from, HTML), the table,
+// `figures` (HTML, may be empty) and every shaper's residual curve.
+std::string tune_page(const std::string& title, const std::string& about,
+                      const std::string& figures, const TuneResult& t) {
+  // Every shaper's residual over 0.5–1.5× the mode, in dB, with the band.
   Plot curves = figure("Residual vibration of each shaper", "mode frequency [Hz]",
                        "residual V [dB] (0 dB = unshaped)", 440, -60, 5);
   const double lo = std::min(0.5 * t.mode.frequency_hz, 0.9 * t.band_hz.low);
@@ -270,25 +284,14 @@ std::string tune_report(const std::string& source, const std::string& signal,
          "8px;text-align:right}th{background:#eee}svg{display:block;margin:.5em 0}"
          "figcaption{font-size:90%;color:#444;margin-bottom:1.2em}</style></head><body>\n"
          "<h1>settle tune: " +
-         html_escape(source) + "</h1>\n<p><b>Recommendation:</b> " + html_escape(t.reason) +
-         "</p>\n<p>Identified mode " + fmt("%.4f", t.mode.frequency_hz) + " ± " +
-         fmt("%.3g", t.frequency_std_hz) + " Hz, damping ratio " +
-         fmt("%.5f", t.mode.damping_ratio) + " ± " + fmt("%.3g", t.damping_std) + " (" +
-         html_escape(signal) + ", decay " + fmt("%.3f", id.segment.start_s) + "–" +
-         fmt("%.3f", id.segment.end_s) + " s). Band " + band + ", damping " +
-         fmt("%.4f", t.damping.low) + "–" + fmt("%.4f", t.damping.high) + "; " +
+         html_escape(title) + "</h1>\n<p><b>Recommendation:</b> " + html_escape(t.reason) +
+         "</p>\n<p>" + about + ". Band " + band + ", damping " + fmt("%.4f", t.damping.low) + "–" +
+         fmt("%.4f", t.damping.high) + "; " +
          (t.options.sample_rate_hz > 0 ? fmt("%g Hz command grid", t.options.sample_rate_hz)
                                        : std::string("continuous time")) +
          ".</p>\n<table><tr><th>shaper</th><th>impulses</th><th>delay [s]</th><th>worst V over "
          "the band</th><th>at [Hz]</th><th>V at the mode</th><th>Pareto</th></tr>\n" +
-         rows + "</table>\n<figure>" + render_svg(spec) +
-         "<figcaption>The record's spectrum over the decay window (Hann window) and the "
-         "identified model's: the model's peaks should sit on the record's.</figcaption>"
-         "</figure>\n<figure>" +
-         render_svg(decay) + "<figcaption>The first " + fmt("%.2f", shown_s) +
-         " s of the decay window as recorded (grey) and the fitted sum of damped oscillations "
-         "(red) under it.</figcaption></figure>\n<figure>" +
-         render_svg(curves) +
+         rows + "</table>\n" + figures + "<figure>" + render_svg(curves) +
          "<figcaption>Each shaper's residual vibration against the mode's true frequency, at "
          "the identified damping, in dB (−26 dB = 5 %); the vertical lines bound the band the "
          "worst case is taken over, the grey line is the tolerance, the thick curve is the "
@@ -300,6 +303,53 @@ std::vector<ShaperKind> parse_kinds(const std::string& list) {
   std::stringstream in(list);
   for (std::string name; std::getline(in, name, ',');) out.push_back(parse_shaper_kind(name));
   return out;
+}
+
+// settle tune --model: the mode a pose model predicts at --pose-deg and --payload-kg, with
+// its std, instead of an identified one. A prediction far outside the calibration is refused
+// as `settle shape --model` refuses it, unless --allow-extrapolation.
+void tune_from_model(const TuneArgs& a, const CLI::App& cmd, const TuneOptions& tune_options) {
+  if (!a.file.empty()) throw InvalidArgument("give a record FILE or --model, not both");
+  for (const char* o : {"--signal", "--time", "--record-rate-hz"}) {
+    if (cmd.count(o) > 0)
+      throw InvalidArgument(std::string(o) + " applies to a record, not --model");
+  }
+  if (a.pose_deg.empty() || !a.payload_kg) {
+    throw InvalidArgument("tune --model needs --pose-deg and --payload-kg");
+  }
+  const PoseModelFile file = read_pose_model(a.model);
+  const JointPose pose = parse_pose_deg(a.pose_deg);
+  const ModePrediction p = file.model->predict(pose, *a.payload_kg);
+  if (!a.allow_extrapolation) {
+    check_prediction(
+        p, "tune --model: at " + a.pose_deg + " deg and " + format_number(*a.payload_kg) + " kg");
+  }
+  const TuneResult t = tune(p.mode(), p.frequency_std_hz, p.damping_std, tune_options);
+  std::string where = a.pose_deg + " deg, " + format_number(*a.payload_kg) + " kg";
+  if (!a.report.empty()) {
+    const std::string about =
+        "Mode predicted by the " + std::string(file.model->kind()) + " model at " +
+        html_escape(where) + ": " + fmt("%.4f", t.mode.frequency_hz) + " ± " +
+        fmt("%.3g", t.frequency_std_hz) + " Hz, damping ratio " +
+        fmt("%.5f", t.mode.damping_ratio) + " ± " + fmt("%.3g", t.damping_std) +
+        (p.extrapolated ? " (extrapolated)" : "");
+    write_output(a.report, tune_page(a.model, about, "", t));
+  }
+  if (a.format == Format::json) {
+    nlohmann::ordered_json j;
+    j["model"] = a.model;
+    j["kind"] = std::string(file.model->kind());
+    nlohmann::ordered_json q = nlohmann::ordered_json::array();
+    for (double v : pose) q.push_back(v * 180.0 / std::numbers::pi);
+    j["pose_deg"] = q;
+    j["payload_kg"] = *a.payload_kg;
+    j["extrapolated"] = p.extrapolated;
+    write_output("", tune_json(std::move(j), t).dump(2) + "\n");
+  } else {
+    const std::string head = "model     " + a.model + " (" + std::string(file.model->kind()) +
+                             ") at " + where + (p.extrapolated ? ", extrapolated" : "") + "\n";
+    write_output("", tune_text(head, "predicted", t));
+  }
 }
 
 }  // namespace
@@ -317,7 +367,15 @@ void register_tune(CLI::App& app) {
       "\"band_hz\", \"damping_range\", \"shapers\": [{\"shaper\", \"impulses\", \"delay_s\", "
       "\"worst_residual\", \"worst_at_hz\", ...}], \"recommendation\": {\"shaper\", "
       "\"reason\"}, \"identify\": {...}}");
-  cmd->add_option("file", args->file, "CSV record with a header row")->required();
+  cmd->add_option("file", args->file, "CSV record with a header row (or --model)");
+  cmd->add_option("--model", args->model,
+                  "Instead of a record: a pose model file (settle fit's output); the mode it "
+                  "predicts at --pose-deg and --payload-kg, with its std, is tuned for");
+  cmd->add_option("--pose-deg", args->pose_deg, "With --model: joint angles a,b,c,d,e,f [deg]");
+  cmd->add_option("--payload-kg", args->payload_kg, "With --model: payload on the flange [kg]");
+  cmd->add_flag("--allow-extrapolation", args->allow_extrapolation,
+                "With --model: tune for a prediction whose spread exceeds 25 % of its frequency "
+                "(far outside the calibration) instead of refusing it");
   cmd->add_option("--signal", args->signal,
                   "Acceleration column (default: the first column that is not the time)");
   cmd->add_option("--time", args->time, "Time column [s] (default: time_s)");
@@ -342,7 +400,7 @@ void register_tune(CLI::App& app) {
       "Designs compared, comma-separated (default: zv,zvd,zvdd,zvddd,mzv,ei,ei2,ei3,si)");
   cmd->add_option("--report", args->report, "Write an HTML report (inline SVG) to this file");
   add_format_option(*cmd, args->format);
-  cmd->callback([args] {
+  cmd->callback([args, cmd] {
     const IdentifyOptions options = to_identify_options(args->identify);
     options.validate();
     TuneOptions tune_options;
@@ -355,6 +413,16 @@ void register_tune(CLI::App& app) {
     tune_options.sample_rate_hz = args->sample_rate_hz;
     if (!args->shapers.empty()) tune_options.shapers = parse_kinds(args->shapers);
     tune_options.validate();
+    if (!args->model.empty()) {
+      tune_from_model(*args, *cmd, tune_options);
+      return;
+    }
+    if (args->file.empty()) throw InvalidArgument("tune needs a record FILE, or --model");
+    for (const char* o : {"--pose-deg", "--payload-kg", "--allow-extrapolation"}) {
+      if (cmd->count(o) > 0) {
+        throw InvalidArgument(std::string(o) + " applies to --model, not to a record");
+      }
+    }
     check_record_options(args->time, args->record_rate_hz, "--record-rate-hz");
 
     const CsvTable table = read_csv(args->file);
@@ -363,18 +431,36 @@ void register_tune(CLI::App& app) {
     if (record.signals.size() != 1)
       throw InvalidArgument("tune takes one --signal column, not " +
                             std::to_string(record.signals.size()));
-    const std::vector<double>& x = table.column(record.signals.front());
+    const std::string& signal = record.signals.front();
+    const std::vector<double>& x = table.column(signal);
     const IdentifyResult id = identify(record.time_s, x, options);
     if (!id.ok()) throw NoResult(table.source + ": " + id.message);
     const IdentifiedMode& m = *id.dominant();
     const TuneResult t = tune(Mode{m.frequency_hz, m.damping_ratio}, m.frequency_std_hz,
                               m.damping_std, tune_options);
-    if (!args->report.empty())
-      write_output(args->report,
-                   tune_report(table.source, record.signals.front(), record.time_s, x, id, t));
-    write_output("", args->format == Format::json
-                         ? tune_json(table.source, record.signals.front(), id, t).dump(2) + "\n"
-                         : tune_text(table.source, record.signals.front(), id, t));
+    if (!args->report.empty()) {
+      const std::string about = "Identified mode " + fmt("%.4f", t.mode.frequency_hz) + " ± " +
+                                fmt("%.3g", t.frequency_std_hz) + " Hz, damping ratio " +
+                                fmt("%.5f", t.mode.damping_ratio) + " ± " +
+                                fmt("%.3g", t.damping_std) + " (" + html_escape(signal) +
+                                ", decay " + fmt("%.3f", id.segment.start_s) + "–" +
+                                fmt("%.3f", id.segment.end_s) + " s)";
+      write_output(args->report, tune_page(table.source, about,
+                                           record_figures(signal, record.time_s, x, id, t), t));
+    }
+    if (args->format == Format::json) {
+      nlohmann::ordered_json j;
+      j["record"] = table.source;
+      j["signal"] = signal;
+      j = tune_json(std::move(j), t);
+      j["identify"] = nlohmann::ordered_json::parse(identify_result_to_json(id, -1));
+      write_output("", j.dump(2) + "\n");
+    } else {
+      const std::string head = "record    " + table.source + ": " + signal + ", decay " +
+                               fmt("%.4f", id.segment.start_s) + " .. " +
+                               fmt("%.4f", id.segment.end_s) + " s\n";
+      write_output("", tune_text(head, "dominant of " + std::to_string(id.modes.size()), t));
+    }
   });
 }
 
