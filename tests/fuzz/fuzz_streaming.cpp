@@ -13,6 +13,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <vector>
 
 #include "fuzz_support.hpp"
@@ -101,8 +102,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         fuzz::require(std::isfinite(y[j]), "finite input gives finite output");
         const double c = 0.5 * lo[j] + 0.5 * hi[j], r = 0.5 * hi[j] - 0.5 * lo[j];
         // Rounding: the filter sums up to max_impulses products of differences, each exact to
-        // a few ulps of the positions' magnitude (c and r are rounded as well).
-        const double rounding = 1e-13 * (std::abs(c) + r) * (1.0 + bound);
+        // a few ulps of the positions' magnitude (c and r are rounded as well). Among subnormal
+        // positions a relative ulp underflows: each product, and halving lo and hi for c and r,
+        // then rounds by up to half the smallest subnormal.
+        const double rounding = 1e-13 * (std::abs(c) + r) * (1.0 + bound) +
+                                static_cast<double>(cfg.max_impulses + 4) *
+                                    std::numeric_limits<double>::denorm_min() * (1.0 + bound);
         if (!(std::abs(y[j] - c) <= bound * r + rounding)) {
           std::fprintf(stderr,
                        "joint %zu of %zu: y %.17g, inputs in [%.17g, %.17g], gain %.17g, "
