@@ -30,6 +30,10 @@ settle_warnings(study_identification_defects)
 add_executable(physics_model_study physics_model_study.cpp)
 target_link_libraries(physics_model_study PRIVATE settle::twin)
 settle_warnings(physics_model_study)
+# The twin's step against a fine reference (docs/performance.md): built, not run by ctest.
+add_executable(twin_step_study twin_step_study.cpp)
+target_link_libraries(twin_step_study PRIVATE settle::twin)
+settle_warnings(twin_step_study)
 # The oracle study of docs/results.md (shapers from the twin's own modes): built, not run by ctest.
 add_executable(oracle_study oracle_study.cpp)
 target_link_libraries(oracle_study PRIVATE settle::twin)

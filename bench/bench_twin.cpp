@@ -93,6 +93,9 @@ BENCHMARK_CAPTURE(run_twin, cr16_16kg_500Hz_accel_1kHz, "cr16", 16, 500, 1000)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_twin, cr16_8kg_500Hz, "cr16", 8, 500, 26667)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_twin, cr16_4kg_500Hz, "cr16", 4, 500, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_1kg_500Hz, "cr16", 1, 500, 26667)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_twin, cr16_0_5kg_500Hz, "cr16", 0.5, 500, 26667)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_twin, cr16_0kg_500Hz, "cr16", 0, 500, 26667)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_twin, rig_500Hz, "rig", 0, 500, 26667)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_simulate_cr16_2s)->Unit(benchmark::kMillisecond);

@@ -3,13 +3,11 @@
 #include "settle/calibration.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <exception>
 #include <map>
 #include <mutex>
 #include <numbers>
-#include <thread>
 
 #include "parallel.hpp"
 #include "settle/error.hpp"
@@ -454,8 +452,7 @@ CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
     const std::uint64_t seed = options.seed + 1000 * k.payload + k.begin / options.chunk_poses;
     const SimulationLog log = simulate(r, calibration_twin_config(options, seed), command,
                                        options.settle_s, "calibration motion");
-    const std::vector<std::vector<double>> acc(log.acc_mps2.begin(), log.acc_mps2.end());
-    results[c] = extract_calibration(log.time_s, log.command_rad, acc,
+    results[c] = extract_calibration(log.time_s, log.command_rad, log.acc_mps2,
                                      options.payloads_kg[k.payload], options.identify);
     if (options.fit_servo && k.begin == 0) {
       servo[k.payload] = estimate_servo(log.time_s, log.command_rad, log.encoder_rad);

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -10,7 +9,6 @@
 #include <numbers>
 #include <random>
 #include <span>
-#include <thread>
 
 #include "parallel.hpp"
 #include "settle/error.hpp"

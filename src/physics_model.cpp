@@ -2,7 +2,6 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <exception>
@@ -11,7 +10,6 @@
 #include <numbers>
 #include <optional>
 #include <span>
-#include <thread>
 
 #include "parallel.hpp"
 #include "settle/error.hpp"

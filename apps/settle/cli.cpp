@@ -9,7 +9,6 @@
 #include <cstdio>
 #include <cstring>
 #include <iostream>
-#include <limits>
 #include <memory>
 #include <numbers>
 #include <sstream>
@@ -258,18 +257,19 @@ void check_prediction(const ModePrediction& p, const std::string& where) {
   }
 }
 
-std::function<void(std::size_t, std::size_t)> stderr_progress(std::string label, std::string unit) {
+std::function<void(std::size_t, std::size_t)> stderr_progress(std::string label, std::string unit,
+                                                              std::size_t already_done) {
   using Clock = std::chrono::steady_clock;
   const bool terminal = isatty(STDERR_FILENO) != 0;
   const Clock::time_point start = Clock::now();
   auto last_line = std::make_shared<Clock::time_point>(start);
-  auto first_done = std::make_shared<std::size_t>(std::numeric_limits<std::size_t>::max());
   return [=](std::size_t done, std::size_t total) {
     const Clock::time_point now = Clock::now();
     const double elapsed = std::chrono::duration<double>(now - start).count();
-    // The rate counts from the first report: a resumed run starts with units already done.
-    if (*first_done == std::numeric_limits<std::size_t>::max()) *first_done = done;
-    const double rate = elapsed > 0 ? static_cast<double>(done - *first_done) / elapsed : 0.0;
+    // The rate counts this run's units only: a resumed run starts with some done.
+    const double rate = elapsed > 0 && done > already_done
+                            ? static_cast<double>(done - already_done) / elapsed
+                            : 0.0;
     char eta[64] = "";
     if (rate > 0 && done < total) {
       const double left = static_cast<double>(total - done) / rate;

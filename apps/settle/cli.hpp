@@ -67,9 +67,10 @@ void check_prediction(const ModePrediction& p, const std::string& where);
 /// Progress of a long run on stderr, as (done, total) units arrive: on a terminal one line
 /// redrawn in place ("label: done/total unit, rate/s, time left"); otherwise (a log file) a
 /// plain line every 30 s once the run has taken 10 s, so short runs and pipes stay quiet.
-/// Not thread-safe: call it from one thread at a time.
-std::function<void(std::size_t done, std::size_t total)> stderr_progress(std::string label,
-                                                                         std::string unit);
+/// The rate counts the units past `already_done` (those a resumed run started with). Not
+/// thread-safe: call it from one thread at a time.
+std::function<void(std::size_t done, std::size_t total)> stderr_progress(
+    std::string label, std::string unit, std::size_t already_done = 0);
 
 /// Registers a subcommand. Every file cmd_*.cpp provides one of these; main.cpp calls them.
 void register_design(CLI::App& app);

@@ -12,6 +12,7 @@
 #include <iostream>
 #include <memory>
 #include <numbers>
+#include <optional>
 
 #include "cli.hpp"
 #include "settle/calibration.hpp"
@@ -317,6 +318,9 @@ void register_calibrate(CLI::App& app) {
              "nominal description as --robot)");
     }
     CalibrationReport report;
+    // A twin run written to a file journals its chunks (see Journal) until the output is out.
+    std::optional<Journal> journal;
+    std::size_t first_row = 0, chunk_count = 0;
     if (!a->log.empty()) {
       if (a->payloads_kg.size() != 1) {
         throw InvalidArgument("--log takes one --payload-kg, got " +
@@ -379,7 +383,6 @@ void register_calibrate(CLI::App& app) {
       options.excitation_deg = a->excitation_deg;
       options.chunk_poses = a->chunk_poses;
       if (!a->nominal.empty()) options.planning = read_robot_description(a->nominal);
-      options.progress = stderr_progress("settle calibrate", "stops");
       std::error_code ec;
       const auto output_status = std::filesystem::status(a->output, ec);
       const bool to_file = !a->output.empty() && a->output != "-" &&
@@ -388,13 +391,11 @@ void register_calibrate(CLI::App& app) {
       if (a->resume && !to_file) {
         throw InvalidArgument("--resume continues a run journaled next to its -o file; give -o");
       }
-      if (!to_file) {
-        report = run_calibration_on_twin(robot, poses, options);
-      } else {
+      std::size_t resumed_rows = 0;
+      if (to_file) {
         const std::filesystem::path jpath = journal_path(a->output);
         const std::string line = run_line(*a, options, poses.size());
-        const std::size_t chunk_count = calibration_chunks(poses.size(), options).size();
-        std::size_t first_row = 0;
+        chunk_count = calibration_chunks(poses.size(), options).size();
         bool keep = false;
         if (std::filesystem::exists(jpath, ec)) {
           if (!a->resume) {
@@ -406,32 +407,27 @@ void register_calibrate(CLI::App& app) {
           std::filesystem::resize_file(jpath, r.bytes, ec);
           if (ec) throw IoError("cannot truncate '" + jpath.string() + "': " + ec.message());
           keep = r.chunks > 0;
-          first_row = r.partial.report.dataset.samples.size();
+          resumed_rows = r.partial.report.dataset.samples.size();
           std::cerr << "settle calibrate: resuming " << jpath.string() << ": " << r.chunks << " of "
-                    << chunk_count << " chunks (" << first_row << " stops) done\n";
+                    << chunk_count << " chunks (" << resumed_rows << " stops) done\n";
           if (keep) options.resume = std::move(r.partial);
         } else if (a->resume) {
           std::cerr << "settle calibrate: no " << jpath.string()
                     << " to resume; running from the first stop\n";
         }
-        Journal journal(jpath, keep);
-        if (!keep) {
-          journal.append(line + "\n" + format_calibration_dataset({}));
-        }
+        journal.emplace(jpath, keep);
+        if (!keep) journal->append(line + "\n" + format_calibration_dataset({}));
+        first_row = resumed_rows;
         options.on_chunk = [&](const CalibrationChunkResult& c) {
-          journal.append(chunk_text(c, first_row, chunk_count));
+          journal->append(chunk_text(c, first_row, chunk_count));
           first_row += c.part.dataset.samples.size();
         };
-        report = run_calibration_on_twin(robot, poses, options);
-        write_output(a->output, format_calibration_dataset(report.dataset));
-        journal.remove();
-        const double seconds =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::cerr << summary(report, seconds);
-        return;
       }
+      options.progress = stderr_progress("settle calibrate", "stops", resumed_rows);
+      report = run_calibration_on_twin(robot, poses, options);
     }
     write_output(a->output, format_calibration_dataset(report.dataset));
+    if (journal) journal->remove();  // the output is complete: the journal has served
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::cerr << summary(report, seconds);

@@ -82,8 +82,8 @@ struct TwinConfig {
   /// Bandwidth of the motor's position servo [Hz], ≥ 0; 0 makes the motor the reference.
   double servo_bandwidth_hz = 40.0;
   /// Largest RK4 step [s], in (0, 2e-3]. At 1 ms the accelerometer trace of a fast 0.6 s move
-  /// differs from a 16× finer step's by less than a fifth of the default sensor's noise
-  /// (docs/twin.md, "Speed").
+  /// with 4 kg differs from a 16× finer step's by at most a fifth of the default sensor's noise
+  /// (bench/twin_step_study.cpp; docs/performance.md, "Digital twin").
   double max_step_s = 1e-3;
   /// The TCP accelerometer.
   AccelerometerConfig accelerometer;
