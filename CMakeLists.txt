@@ -82,17 +82,19 @@ target_link_libraries(settle_core PUBLIC Eigen3::Eigen)
 target_compile_features(settle_core PUBLIC cxx_std_20)
 settle_warnings(settle_core)
 
-# settle::io: CSV and JSON readers and writers.
-add_library(settle_io src/io.cpp src/io_pose_model.cpp src/trajectory_io.cpp)
+# settle::io: CSV and JSON readers and writers, and the calibration from a recorded log. No
+# MuJoCo (tests/check_layers.sh): pose-model files, which check a physics model against its
+# robot description, are settle::robot's (model_io.hpp).
+add_library(settle_io src/io.cpp src/io_dataset.cpp src/trajectory_io.cpp src/calibration_log.cpp)
 add_library(settle::io ALIAS settle_io)
-# io reads and writes every model kind, the physics one included, so it sits on settle::robot.
-target_link_libraries(settle_io PUBLIC settle_core PRIVATE settle_robot nlohmann_json::nlohmann_json)
+target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohmann_json)
 settle_warnings(settle_io)
 
 # settle::robot: robot descriptions, kinematics, mass matrix, elastic modes (MuJoCo).
-add_library(settle_robot src/robot.cpp src/data_dir.cpp src/physics_model.cpp src/model_command.cpp)
+add_library(settle_robot src/robot.cpp src/data_dir.cpp src/physics_model.cpp src/model_command.cpp
+                         src/model_io.cpp)
 add_library(settle::robot ALIAS settle_robot)
-target_link_libraries(settle_robot PUBLIC settle_core PRIVATE settle::mujoco nlohmann_json::nlohmann_json
+target_link_libraries(settle_robot PUBLIC settle_core settle_io PRIVATE settle::mujoco nlohmann_json::nlohmann_json
                                                               ${CMAKE_DL_LIBS})
 # Where the robot descriptions are found at run time (data_dir(), src/data_dir.cpp): unless
 # $SETTLE_DATA_DIR says otherwise, the installed share/settle relative to the library or

@@ -17,6 +17,8 @@ if(TARGET mujoco::mujoco)
   set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_settle_existing}")
   add_library(settle::mujoco INTERFACE IMPORTED)
   target_link_libraries(settle::mujoco INTERFACE mujoco::mujoco)
+  # The library file, for tests/check_layers.sh.
+  set(SETTLE_MUJOCO_LIBRARY_FILE "$<TARGET_FILE:mujoco::mujoco>")
 else()
   find_path(MUJOCO_INCLUDE_DIR mujoco/mujoco.h REQUIRED)
   find_library(MUJOCO_LIBRARY NAMES mujoco REQUIRED)
@@ -24,5 +26,6 @@ else()
   set_target_properties(settle::mujoco PROPERTIES
     IMPORTED_LOCATION "${MUJOCO_LIBRARY}"
     INTERFACE_INCLUDE_DIRECTORIES "${MUJOCO_INCLUDE_DIR}")
+  set(SETTLE_MUJOCO_LIBRARY_FILE "${MUJOCO_LIBRARY}")
 endif()
 message(STATUS "settle: MuJoCo ${mujoco_VERSION} found")

@@ -5,6 +5,7 @@
 #include "bind.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/model_io.hpp"
 #include "settle/physics_model.hpp"
 #include "settle/pose_model.hpp"
 #include "settle/robot.hpp"

@@ -35,13 +35,19 @@ target_compile_definitions(settle_tests PRIVATE
 settle_warnings(settle_tests)
 gtest_discover_tests(settle_tests DISCOVERY_TIMEOUT 60)
 
+# The libraries' layers (docs/architecture.md): no library uses one above it, and core, io and
+# robot_io do not use MuJoCo.
+add_test(NAME layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.sh
+  $<TARGET_FILE:settle_core> $<TARGET_FILE:settle_io> $<TARGET_FILE:settle_robot>
+  $<TARGET_FILE:settle_twin> $<TARGET_FILE:settle_robot_io> ${SETTLE_MUJOCO_LIBRARY_FILE})
+
 # The command-line contract, exercised through the real executable.
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh $<TARGET_FILE:settle_cli>)
 add_test(NAME cli_pose_model COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_pose_model.sh $<TARGET_FILE:settle_cli>)
 
 # settle::robot and settle::twin (MuJoCo): their own binary, with the allocation counter for
 # test_twin.cpp's real-time test.
-add_executable(settle_twin_tests test_robot.cpp test_twin.cpp test_evaluation.cpp test_calibration.cpp
+add_executable(settle_twin_tests test_robot.cpp test_twin.cpp test_evaluation.cpp test_calibration.cpp test_model_io.cpp
                                  test_physics_model.cpp test_model_command.cpp)
 target_link_libraries(settle_twin_tests PRIVATE settle::twin settle::mujoco nlohmann_json::nlohmann_json
                                                 GTest::gtest_main)

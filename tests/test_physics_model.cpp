@@ -22,6 +22,7 @@
 #include "settle/calibration.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/model_io.hpp"
 #include "settle/physics_model.hpp"
 #include "test_support.hpp"
 

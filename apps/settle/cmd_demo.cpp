@@ -23,6 +23,7 @@
 #include "settle/evaluation.hpp"
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
+#include "settle/model_io.hpp"
 #include "settle/physics_model.hpp"
 #include "settle/pose_model.hpp"
 #include "settle/twin.hpp"

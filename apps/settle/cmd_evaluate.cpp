@@ -14,6 +14,7 @@
 #include "evaluation_output.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/model_io.hpp"
 
 namespace settle::cli {
 namespace {

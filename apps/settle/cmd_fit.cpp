@@ -7,6 +7,7 @@
 #include "cli.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/model_io.hpp"
 #include "settle/physics_model.hpp"
 #include "settle/pose_model.hpp"
 

@@ -11,6 +11,7 @@
 #include "cli.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/model_io.hpp"
 #include "settle/pose_model.hpp"
 #include "settle/robot.hpp"
 

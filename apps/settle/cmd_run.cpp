@@ -14,6 +14,7 @@
 #include "cli.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/model_io.hpp"
 #include "settle/robot_io.hpp"
 #include "settle/trajectory_io.hpp"
 #include "settle/twin.hpp"

@@ -12,6 +12,7 @@
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
 #include "settle/model_command.hpp"
+#include "settle/model_io.hpp"
 #include "settle/physics_model.hpp"
 #include "settle/trajectory_io.hpp"
 #include "trajectory_output.hpp"

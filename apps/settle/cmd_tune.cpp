@@ -19,6 +19,7 @@
 #include "settle/error.hpp"
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
+#include "settle/model_io.hpp"
 #include "settle/tune.hpp"
 #include "svg_plot.hpp"
 

@@ -3,7 +3,8 @@
 /// Calibration of the pose model (the paper's sec. 4.2.2): plan a grid of rest poses,
 /// run them as long motions with a stop at each pose, find every stop in the log, identify
 /// its free decay and return one CalibrationSample per stop. The same extraction runs on the
-/// twin's log (calibrate_on_twin) and on a recorded log of a real arm (calibrate_from_log).
+/// twin's log (calibrate_on_twin) and on a recorded log of a real arm (calibrate_from_log,
+/// calibration_log.hpp, which needs no simulation).
 /// Stops that cannot be identified are kept as failed samples with a reason, never dropped.
 
 #include <array>
@@ -16,6 +17,7 @@
 #include <string_view>
 #include <vector>
 
+#include "settle/calibration_log.hpp"
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
 #include "settle/pose_model.hpp"
@@ -54,17 +56,6 @@ struct SafetyBox {
   /// A C++ expression reproducing this value.
   [[nodiscard]] std::string to_string() const;
   friend bool operator==(const SafetyBox&, const SafetyBox&) = default;
-};
-
-/// A calibration run with the reason of every failed stop.
-struct CalibrationReport {
-  /// One sample per stop, in run order.
-  CalibrationDataset dataset;
-  /// reasons[i]: why sample i failed; empty for an identified sample. Same size as samples.
-  std::vector<std::string> reasons;
-  /// Counts of each distinct failure reason (its identify status name), sorted by name.
-  [[nodiscard]] std::vector<std::pair<std::string, std::size_t>> failure_counts() const;
-  friend bool operator==(const CalibrationReport&, const CalibrationReport&) = default;
 };
 
 /// One simulated chunk of a calibration run: poses [begin, end) at payload index `payload`
@@ -196,16 +187,6 @@ std::vector<double> excitation_pose(const Robot& robot, std::span<const double> 
 /// The twin settings of a calibration run with the given noise seed.
 TwinConfig calibration_twin_config(const CalibrationOptions& options, std::uint64_t seed);
 
-/// The extraction shared by the twin and recorded logs: find_stops on the joint commands,
-/// identify_principal on acc x, y, z over each stop's rest, one sample per stop. The stop's
-/// pose is the command in the middle of its rest; the sample's mode is the lowest-frequency
-/// identified mode carrying at least 10 % of the most energetic mode's energy A²/(ζf);
-/// quality is the fit's r².
-CalibrationReport extract_calibration(std::span<const double> time_s,
-                                      std::span<const std::vector<double>> commands_rad,
-                                      std::span<const std::vector<double>> acc, double payload_kg,
-                                      const IdentifyOptions& options);
-
 /// calibrate_on_twin with the reasons of failed stops.
 CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
                                           const std::vector<std::vector<double>>& poses_rad,
@@ -222,18 +203,5 @@ CalibrationDataset calibrate_on_twin(const RobotDescription& robot,
 CalibrationDataset calibrate_on_twin(const RobotDescription& robot,
                                      const std::vector<std::vector<double>>& poses_rad,
                                      const CalibrationOptions& options);
-
-/// The same extraction from a recorded log: columns time_s, the six joint commands
-/// q1_cmd … q6_cmd (else q1 … q6, else J1_cmd … J6_cmd as `settle simulate` writes) [rad],
-/// acc_x, acc_y, acc_z (any consistent unit). When the log also has the encoder angles
-/// (q1_actual … q6_actual, or J1 … J6 beside J1_cmd …) the servo lag is fitted from them
-/// (CalibrationDataset::servo; left empty when the fit finds none). Throws InvalidData naming a
-/// missing column, InvalidArgument for a payload that is negative or not finite.
-CalibrationReport calibration_report_from_log(const CsvTable& log, double payload_kg,
-                                              const IdentifyOptions& options = {});
-
-/// calibration_report_from_log(…).dataset.
-CalibrationDataset calibrate_from_log(const CsvTable& log, double payload_kg,
-                                      const IdentifyOptions& options = {});
 
 }  // namespace settle

@@ -5,8 +5,6 @@
 /// temporary file beside the target and renames it, so a failed run leaves no partial file.
 
 #include <filesystem>
-#include <memory>
-#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -69,7 +67,7 @@ std::string shaper_to_json(const Shaper& shaper, int indent = 2);
 /// Parses shaper_to_json()'s output back; throws InvalidData on a malformed document.
 Shaper shaper_from_json(std::string_view text, std::string_view source);
 
-// ---- Pose model: calibration dataset CSV and model file (docs/pose_model.md) ----
+// ---- Pose model: calibration dataset CSV (docs/pose_model.md; model files: model_io.hpp) ----
 
 /// Columns of the calibration dataset CSV, in order: q1_rad … q6_rad, payload_kg,
 /// frequency_hz, damping_ratio, frequency_std_hz, damping_std, quality, identified (1 for an
@@ -88,58 +86,10 @@ CalibrationDataset parse_calibration_dataset(std::string_view text, std::string 
 /// Reads a dataset CSV file; throws IoError if it cannot be read.
 CalibrationDataset read_calibration_dataset(const std::filesystem::path& path);
 
-/// A model file's content: the model and, when it was cross-validated, the summary.
-struct PoseModelFile {
-  /// The model (never null after a successful read).
-  std::unique_ptr<PoseModel> model;
-  /// The cross-validation of the fit that produced the model, if one was run.
-  std::optional<CrossValidationSummary> cross_validation;
-};
-
-/// The model file (JSON): {"kind", "version", "settle_version", "training": {"samples",
-/// "failed_samples", "inputs": [{"name", "min", "max", "varied"}], "frequency_hz": {"min",
-/// "max"}, "damping_ratio": {"min", "max"}}, "cross_validation": null | {"folds", "seed",
-/// "samples", "extrapolated", "frequency": {"median_relative_error", "p95_relative_error",
-/// "mean_relative_error", "max_relative_error", "within_2std"},
-/// "damping": {…}}, "<kind>": {model-specific}}. Supported kinds: "quadratic", "physics" (its
-/// "physics" object records the robot source, its nominal parameters and MJCF fingerprint, the
-/// fitted parameters with stds, the covariance and the residual spreads). Throws
-/// InvalidArgument for a model kind this build cannot write or an inconsistent model.
-std::string pose_model_to_json(const PoseModel& model,
-                               const std::optional<CrossValidationSummary>& cross_validation,
-                               int indent = 2);
-
-/// Parses pose_model_to_json()'s output. Throws InvalidData naming `source` for malformed
-/// JSON, a missing or mistyped field, a kind this build does not know ("model kind 'x' is not
-/// supported (known: quadratic, physics)"), a version other than the kind's current one, an
-/// inconsistent model (QuadraticPoseModel::validate(), PhysicsPoseModel::validate()) or, for a
-/// physics model, a robot description that cannot be read from the recorded source or differs
-/// from the one the model was fitted from (nominal parameters or MJCF fingerprint).
-PoseModelFile pose_model_from_json(std::string_view text, std::string_view source);
-
-/// Writes a model file atomically; throws IoError on failure.
-void write_pose_model(const std::filesystem::path& path, const PoseModel& model,
-                      const std::optional<CrossValidationSummary>& cross_validation);
-
-/// Reads a model file; throws IoError if it cannot be read, InvalidData as
-/// pose_model_from_json().
-PoseModelFile read_pose_model(const std::filesystem::path& path);
-
 /// The JSON form of a prediction, the `settle predict` contract: {"frequency_hz",
 /// "damping_ratio", "frequency_std_hz", "damping_std", "extrapolated", "clamped"}.
 std::string mode_prediction_to_json(const ModePrediction& prediction, int indent = 2);
 
-/// A model file without its coefficients, for `settle fit --format json`: {"kind",
-/// "training", "cross_validation", "<kind>": {kind-specific summary; quadratic: "rank",
-/// "unidentifiable_terms", "frequency_transform", "damping_transform", "weighted",
-/// "frequency_residual_std", "damping_residual_std", "condition_number"; physics: "robot",
-/// "robot_source", "parameters": [{"name", "nominal", "value", "relative_std",
-/// "identifiable"}], "unidentifiable_parameters", "frequency_residual_std",
-/// "damping_residual_std" (of ln f and ln ζ), "higher_mode_samples", "iterations",
-/// "condition_number"}}.
-std::string pose_model_summary_to_json(const PoseModel& model,
-                                       const std::optional<CrossValidationSummary>& cv,
-                                       int indent = 2);
 /// The JSON form of an identification, settle's JSON contract (docs/identification.md): {"method",
 /// "segment":
 /// {"start_s", "end_s"}, "modes": [{"frequency_hz", "damping_ratio", "amplitude",

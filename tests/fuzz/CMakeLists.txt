@@ -19,7 +19,7 @@ endfunction()
 
 settle_fuzz_target(fuzz_trajectory_csv settle::io)
 settle_fuzz_target(fuzz_identify settle::core settle::io)
-settle_fuzz_target(fuzz_pose_model settle::io)
+settle_fuzz_target(fuzz_pose_model settle::robot)
 settle_fuzz_target(fuzz_robot_description settle::robot)
 settle_fuzz_target(fuzz_design settle::core)
 settle_fuzz_target(fuzz_streaming settle::core)
