@@ -444,6 +444,56 @@ DataPtr make_data(const mjModel* m) {
   return d;
 }
 
+}  // namespace
+
+// The MuJoCo workspaces of one robot's queries, kept for reuse: mj_makeData allocates the whole
+// arena (stack included) and the first touches of fresh pages cost more than most queries, so a
+// query leases a workspace and gives it back. A leased workspace is reset to the state
+// mj_makeData gives (mj_resetData), so results do not depend on the earlier queries. One
+// workspace per concurrent query, shared by copies of the robot (they share the model).
+class RobotWorkspaces {
+ public:
+  std::vector<DataPtr> free;
+  std::mutex mutex;
+};
+
+namespace {
+
+// A workspace of `pool` for one query, returned on destruction.
+class DataLease {
+ public:
+  DataLease(RobotWorkspaces& pool, const mjModel* m) : pool_(pool) {
+    {
+      const std::lock_guard<std::mutex> lock(pool_.mutex);
+      if (!pool_.free.empty()) {
+        data_ = std::move(pool_.free.back());
+        pool_.free.pop_back();
+      }
+    }
+    if (data_) {
+      mj_resetData(m, data_.get());
+    } else {
+      data_ = make_data(m);
+    }
+  }
+  ~DataLease() {
+    try {
+      const std::lock_guard<std::mutex> lock(pool_.mutex);
+      pool_.free.push_back(std::move(data_));
+    } catch (...) {
+      // Out of memory growing the list: the workspace is freed instead of kept.
+    }
+  }
+  DataLease(const DataLease&) = delete;
+  DataLease& operator=(const DataLease&) = delete;
+  [[nodiscard]] mjData* get() const { return data_.get(); }
+  mjData* operator->() const { return data_.get(); }
+
+ private:
+  RobotWorkspaces& pool_;
+  DataPtr data_;
+};
+
 // mj_loadXML keeps global parser state: one load at a time.
 std::mutex& load_mutex() {
   static std::mutex m;
@@ -529,7 +579,9 @@ void set_configuration(const mjModel* m, mjData* d, std::span<const double> q) {
 }  // namespace
 
 Robot::Robot(RobotDescription description, const Payload& payload)
-    : description_(std::move(description)), payload_(payload) {
+    : description_(std::move(description)),
+      payload_(payload),
+      workspaces_(std::make_shared<RobotWorkspaces>()) {
   const RobotDescription& d = description_;
   const std::string where = "robot '" + d.name + "'";
   // Payload first: it is the caller's argument, the rest is the description's data.
@@ -686,7 +738,7 @@ Eigen::VectorXd gravity_of(const mjModel* m, mjData* d, std::span<const double> 
 Pose Robot::tcp_pose(std::span<const double> q) const {
   check_configuration(*this, q);
   const mjModel* m = model();
-  DataPtr d = make_data(m);
+  DataLease d(*workspaces_, m);
   set_configuration(m, d.get(), q);
   mj_kinematics(m, d.get());
   Pose p;
@@ -702,7 +754,7 @@ Pose Robot::flange_pose(std::span<const double> pose) const {
 Eigen::MatrixXd Robot::tcp_jacobian(std::span<const double> q) const {
   check_configuration(*this, q);
   const mjModel* m = model();
-  DataPtr d = make_data(m);
+  DataLease d(*workspaces_, m);
   position_stage(m, d.get(), q);
   Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor> jac(3, m->nv);
   mj_jacSite(m, d.get(), jac.data(), nullptr, tcp_site_);
@@ -712,7 +764,7 @@ Eigen::MatrixXd Robot::tcp_jacobian(std::span<const double> q) const {
 Eigen::MatrixXd Robot::mass_matrix(std::span<const double> q) const {
   check_configuration(*this, q);
   const mjModel* m = model();
-  DataPtr d = make_data(m);
+  DataLease d(*workspaces_, m);
   position_stage(m, d.get(), q);
   mj_crb(m, d.get());
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> full(m->nv, m->nv);
@@ -722,7 +774,7 @@ Eigen::MatrixXd Robot::mass_matrix(std::span<const double> q) const {
 
 Eigen::VectorXd Robot::gravity_torque(std::span<const double> q) const {
   check_configuration(*this, q);
-  DataPtr d = make_data(model());
+  DataLease d(*workspaces_, model());
   return gravity_of(model(), d.get(), q);
 }
 
@@ -743,7 +795,7 @@ Eigen::MatrixXd Robot::inverse_dynamics(const Eigen::MatrixXd& q, const Eigen::M
                           "': non-finite configuration, speed or acceleration");
   }
   const mjModel* m = model();
-  DataPtr d = make_data(m);
+  DataLease d(*workspaces_, m);
   Eigen::MatrixXd tau(n, q.cols());
   for (Eigen::Index k = 0; k < q.cols(); ++k) {
     for (Eigen::Index i = 0; i < n; ++i) {
@@ -762,7 +814,7 @@ Eigen::MatrixXd Robot::inverse_dynamics(const Eigen::MatrixXd& q, const Eigen::M
 Eigen::MatrixXd Robot::gravity_stiffness(std::span<const double> q) const {
   check_configuration(*this, q);
   const mjModel* m = model();
-  DataPtr d = make_data(m);
+  DataLease d(*workspaces_, m);
   const auto n = static_cast<Eigen::Index>(dof());
   // Central differences: the truncation error (h²/6 g''') is ~1e-13 of g, round-off ~1e-10.
   constexpr double h = 1e-6;
@@ -784,7 +836,7 @@ Eigen::MatrixXd Robot::gravity_stiffness(std::span<const double> q) const {
 double Robot::gravity_energy_j(std::span<const double> q) const {
   check_configuration(*this, q);
   const mjModel* m = model();
-  DataPtr d = make_data(m);
+  DataLease d(*workspaces_, m);
   position_stage(m, d.get(), q);
   double u = 0.0;
   for (int b = 1; b < m->nbody; ++b)
@@ -795,7 +847,7 @@ double Robot::gravity_energy_j(std::span<const double> q) const {
 StaticState Robot::equilibrium(std::span<const double> pose) const {
   check_pose(pose);
   const mjModel* m = model();
-  DataPtr d = make_data(m);
+  DataLease d(*workspaces_, m);
   const std::size_t n = dof();
   std::vector<double> ref = rigid_configuration(pose);  // spring rest angles
   std::vector<double> q = ref;

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <numbers>
 #include <random>
+#include <thread>
 
 #include "settle/error.hpp"
 #include "settle/io.hpp"
@@ -440,6 +441,38 @@ TEST(RobotKinematics, GravityStiffnessIsTheDerivativeOfGravity) {
     const Eigen::VectorXd col = (r.gravity_torque(qp) - r.gravity_torque(q)) / 1e-5;
     EXPECT_LT((col - G.col(static_cast<Eigen::Index>(j))).norm(), 1e-3 * (1 + G.norm()));
   }
+}
+
+TEST(RobotKinematics, QueriesDoNotDependOnEarlierQueriesOrOtherThreads) {
+  // Queries reuse MuJoCo workspaces (reset before each use): a query after others, on a copy
+  // and from several threads at once gives what it gives on a fresh robot, bit for bit.
+  const std::vector<double> q = deg({10, -40, 70, 20, 60, 30});
+  const Robot fresh = load_robot("cr16", 12);
+  const Eigen::VectorXd g = fresh.gravity_torque(fresh.rigid_configuration(q));
+  const ModalAnalysis modal = fresh.modes(q);
+  const Robot r = load_robot("cr16", 12);
+  const auto n = static_cast<Eigen::Index>(r.dof());
+  // Inverse dynamics leaves speeds and accelerations in its workspace.
+  (void)r.inverse_dynamics(Eigen::MatrixXd::Constant(n, 3, 0.3),
+                           Eigen::MatrixXd::Constant(n, 3, 2.0),
+                           Eigen::MatrixXd::Constant(n, 3, -5.0));
+  (void)r.modes(deg({0, 30, 30, 0, 0, 0}));
+  EXPECT_EQ(r.gravity_torque(r.rigid_configuration(q)), g);
+  EXPECT_EQ(r.modes(q), modal);
+  const Robot copy = r;
+  std::vector<ModalAnalysis> results(4);
+  std::vector<std::thread> threads;
+  for (std::size_t t = 0; t < results.size(); ++t) {
+    threads.emplace_back([&, t] {
+      const Robot& which = t % 2 == 0 ? r : copy;
+      (void)which.inverse_dynamics(Eigen::MatrixXd::Constant(n, 2, 0.1 * static_cast<double>(t)),
+                                   Eigen::MatrixXd::Constant(n, 2, 1.0),
+                                   Eigen::MatrixXd::Constant(n, 2, 1.0));
+      results[t] = which.modes(q);
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  for (const ModalAnalysis& m : results) EXPECT_EQ(m, modal);
 }
 
 // ---- equilibrium and modes ------------------------------------------------------------------

@@ -28,6 +28,8 @@ struct mjModel_;
 
 namespace settle {
 
+class RobotWorkspaces;
+
 /// Standard gravity g0 [m/s²]: the twin's gravity and the accelerometer's "g".
 inline constexpr double kStandardGravity = 9.80665;
 
@@ -313,7 +315,9 @@ struct ModalAnalysis {
 
 /// A loaded robot: MJCF links with the mass scale and payload applied, elastic joints, limits.
 /// Immutable and cheap to copy (the MuJoCo model is shared); every query is const and
-/// thread-safe (each makes its own MuJoCo workspace).
+/// thread-safe: each leases a MuJoCo workspace of its own from the robot's pool (one per
+/// concurrent query, shared by copies, reset before each use), so repeated queries do not
+/// allocate one.
 class Robot {
  public:
   /// Loads the MJCF, checks it against the description (every hinge has a spring, the motors
@@ -396,6 +400,8 @@ class Robot {
   RobotDescription description_;
   Payload payload_;
   std::shared_ptr<const mjModel_> model_;
+  // The MuJoCo workspaces of the queries, reused (src/robot.cpp).
+  std::shared_ptr<RobotWorkspaces> workspaces_;
   std::vector<ElasticJointSpec> spring_of_dof_;
   std::vector<int> motor_dof_;
   std::vector<JointLimit> limits_;
