@@ -11,6 +11,7 @@
 #include <span>
 
 #include "parallel.hpp"
+#include "random_detail.hpp"
 #include "settle/error.hpp"
 #include "settle/physics_model.hpp"
 #include "settle/twin.hpp"
@@ -404,7 +405,7 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
 
   // Draw every case up front, in order, so the result does not depend on the thread count.
   std::mt19937_64 rng(options.seed);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  auto unit = [](std::mt19937_64& g) { return detail::unit_interval(g()); };
   auto draw_pose = [&] {
     for (int attempt = 0; attempt < 1000; ++attempt) {
       std::vector<double> q(kPoseJointCount);

@@ -3,8 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <numbers>
+#include <random>
 
+#include "../src/random_detail.hpp"  // the random poses' fixed uniform mapping
 #include "settle/error.hpp"
 #include "settle/evaluation.hpp"
 #include "settle/twin.hpp"
@@ -205,6 +209,32 @@ QuadraticPoseModel small_model() {
 }
 
 }  // namespace
+
+TEST(Evaluation, RandomPosesUseAFixedUniformMapping) {
+  // The random poses are drawn from std::mt19937_64 (a sequence the standard fixes) through
+  // settle's own mapping to [0, 1), so a seed gives the same poses with every standard library.
+  EXPECT_EQ(detail::unit_interval(0), 0.0);
+  EXPECT_EQ(detail::unit_interval(std::uint64_t{1} << 63), 0.5);
+  EXPECT_EQ(detail::unit_interval(std::numeric_limits<std::uint64_t>::max()),
+            std::nextafter(1.0, 0.0));  // x·2⁻⁶⁴ rounds to 1 here
+  const std::uint64_t seed = test::seed();
+#ifdef __GLIBCXX__
+  // With libstdc++ it is the value std::uniform_real_distribution gave (the numbers published
+  // in docs/ were drawn that way).
+  std::mt19937_64 a(seed), b(seed);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int i = 0; i < 100000; ++i) ASSERT_EQ(detail::unit_interval(a()), unit(b)) << i;
+#endif
+  std::mt19937_64 g(seed);
+  double sum = 0.0;
+  for (int i = 0; i < 100000; ++i) {
+    const double u = detail::unit_interval(g());
+    ASSERT_GE(u, 0.0);
+    ASSERT_LT(u, 1.0);
+    sum += u;
+  }
+  EXPECT_NEAR(sum / 100000, 0.5, 5 * std::sqrt(1.0 / 12 / 100000));
+}
 
 TEST(Evaluation, EvaluateRunsEveryShaperAndIsDeterministic) {
   const QuadraticPoseModel model = small_model();
