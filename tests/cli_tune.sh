@@ -132,6 +132,9 @@ if [ -n "$shared" ] && [ -d "$shared/free-decay" ]; then
     cp "$tmp/out" "$tmp/$beam.json"
     check_tune "$tmp/$beam.json"
   done
+elif [ "${SETTLE_REQUIRE_DATA:-0}" = 1 ]; then
+  echo "FAIL: no measured recordings at '$shared/free-decay' (SETTLE_REQUIRE_DATA=1)"
+  fail=1
 else
   echo "note: no measured recordings at '$shared/free-decay': the beams are not checked"
 fi

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <iostream>
@@ -72,6 +73,15 @@ const IdentifiedMode* near(const IdentifyResult& r, double f) {
 std::filesystem::path measured_dir() {
   return std::filesystem::path(SETTLE_SHARED_DATA_DIR) / "free-decay";
 }
+// The measured recordings are not part of the repository: a test that needs them is skipped
+// where they are absent, but fails when SETTLE_REQUIRE_DATA=1 says they must be there (.ci/run).
+#define SETTLE_NEED_MEASURED_DATA(dir)                                                  \
+  if (!std::filesystem::exists((dir) / "cantilever_steel_2048hz.csv")) {                \
+    const char* required = std::getenv("SETTLE_REQUIRE_DATA");                          \
+    if (required != nullptr && std::string(required) == "1")                            \
+      FAIL() << "measured data not present in " << (dir) << " (SETTLE_REQUIRE_DATA=1)"; \
+    GTEST_SKIP() << "measured data not present in " << (dir);                           \
+  }
 struct Beam {
   const char* file;
   double f_lo, f_hi;
@@ -622,8 +632,7 @@ TEST(IdentifyBadInput, EveryEntryPointRejectsMalformedData) {
 // sits slightly lower in frequency: the check allows that drift, not more.
 TEST(IdentifyMeasured, CantileverBeamsAreStableAcrossChannelsAndWindows) {
   const std::filesystem::path dir = measured_dir();
-  if (!std::filesystem::exists(dir / "cantilever_steel_2048hz.csv"))
-    GTEST_SKIP() << "measured data not present in " << dir;
+  SETTLE_NEED_MEASURED_DATA(dir);
   for (const Beam& beam : {Beam{"cantilever_steel_2048hz.csv", 7.7, 8.0},
                            Beam{"cantilever_aluminium_2048hz.csv", 6.7, 7.0}}) {
     const CsvTable table = read_csv(dir / beam.file);
@@ -881,8 +890,7 @@ TEST(IdentifyUncertainty, HalvesOfADriftingDecayAgree) {
 // (`auto`, channel 2; docs/identification.md has every method and channel).
 TEST(IdentifyMeasured, PeakMethodsWithoutABandAndHalvesThatAgree) {
   const std::filesystem::path dir = measured_dir();
-  if (!std::filesystem::exists(dir / "cantilever_steel_2048hz.csv"))
-    GTEST_SKIP() << "measured data not present in " << dir;
+  SETTLE_NEED_MEASURED_DATA(dir);
   for (const Beam& beam : {Beam{"cantilever_steel_2048hz.csv", 7.80, 7.90},
                            Beam{"cantilever_aluminium_2048hz.csv", 6.80, 6.90}}) {
     const CsvTable table = read_csv(dir / beam.file);
