@@ -1,6 +1,6 @@
 #pragma once
-// The one worker pool of settle's multi-threaded loops (calibration chunks, the physics fit's
-// modal analyses, the surrogate's table). Internal header.
+// The one worker pool of settle's multi-threaded loops (calibration chunks, evaluation moves,
+// the physics fit's modal analyses, the demo's paper points). Internal header.
 
 #include <algorithm>
 #include <atomic>

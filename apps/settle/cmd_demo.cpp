@@ -4,19 +4,18 @@
 // Prints the tables, writes DIR/report.html (inline SVG plots) and DIR/results.json.
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <mutex>
 #include <nlohmann/json.hpp>
 #include <numbers>
-#include <thread>
 
+#include "../../src/parallel.hpp"  // the worker pool settle's libraries use
 #include "cli.hpp"
+#include "demo_paper.hpp"
 #include "evaluation_output.hpp"
 #include "settle/calibration.hpp"
 #include "settle/error.hpp"
@@ -33,37 +32,11 @@ namespace settle::cli {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-
 struct DemoArgs {
   std::string out = "settle-demo";
   bool quick = false;
   std::size_t threads = 0;
 };
-
-// The paper's published numbers (paper.txt, Tables 1, 3, 4, 5), for side-by-side tables.
-struct PaperPoint {
-  double q_deg[6];
-  double payload_kg;
-  double omega_est, omega_meas, omega_err_pct, zeta_est, zeta_meas, zeta_err_pct;  // Table 3
-  double zv_pct, zvd_pct, ei_pct;                                                  // Table 5
-};
-constexpr PaperPoint kPaperPoints[] = {
-    {{0, 0, 0, 0, 0, 0}, 8, 58.28, 76.28, 30.88, 0.0089, 0.0106, 19.10, 25.82, 40.73, 43.02},
-    {{0, 30, 0, 0, 0, 0}, 8, 62.53, 63.53, 1.590, 0.0091, 0.0087, 4.390, 55.46, 78.07, 77.41},
-    {{0, 30, 30, 0, 0, 0}, 8, 68.34, 64.34, 5.850, 0.0089, 0.0108, 21.34, 49.25, 66.67, 66.57},
-    {{0, 30, 30, 30, 0, 0}, 8, 69.07, 73.07, 5.790, 0.0091, 0.0092, 1.090, 45.58, 62.60, 65.44},
-    {{0, 30, 30, 30, 30, 0}, 8, 69.89, 62.89, 10.01, 0.0094, 0.0088, 6.380, 38.67, 62.89, 10.01},
-    {{0, 60, 30, 30, 0, 0}, 8, 69.15, 59.15, 14.46, 0.0099, 0.0088, 11.11, 39.85, 57.92, 57.34},
-    {{0, 60, 30, 60, 0, 0}, 8, 69.73, 62.73, 10.03, 0.0100, 0.0086, 14.00, 37.86, 65.14, 68.30},
-    {{0, 60, 30, 60, 30, 0}, 8, 70.02, 77.02, 9.990, 0.0087, 0.0086, 1.140, 40.05, 60.25, 62.37},
-    {{0, 60, 60, 0, 0, 0}, 8, 76.46, 82.46, 7.840, 0.0092, 0.0101, 9.780, 36.72, 59.98, 62.95},
-    {{0, 90, 0, 0, 0, 0}, 16, 58.46, 44.05, 24.65, 0.0099, 0.0094, 5.050, 28.43, 45.89, 46.07},
-};
-// Table 1 (rig) and Table 4 (CR16 at one pose): reductions [%] and times below 10 % [s].
-constexpr double kPaperRigPeak = 1.263, kPaperRig[3] = {59.7, 68.9, 70.3},
-                 kPaperRigTime[3] = {0.255, 0.37, 0.395};
-constexpr double kPaperCrPeakG = 0.4692, kPaperCr[3] = {32.8, 60.6, 61.1},
-                 kPaperCrTime[3] = {0.13, 0.19, 0.17};
 
 std::vector<double> pose_of(const PaperPoint& p) {
   std::vector<double> q;
@@ -184,22 +157,22 @@ std::filesystem::path write_nominal_description(const std::filesystem::path& dir
   write_file_atomic(path, j.dump(2) + "\n");
   return path;
 }
-
-void run_demo(const DemoArgs& args) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::size_t threads =
-      args.threads ? args.threads : std::max(1u, std::thread::hardware_concurrency());
-  std::filesystem::create_directories(args.out);
+// What the demo prints and writes, gathered stage by stage: the text (printed as it comes),
+// results.json and the report's HTML body.
+struct DemoOutput {
   nlohmann::ordered_json results;
   std::string html, text;
-  auto say = [&](const std::string& s) {
+  void say(const std::string& s) {
     std::cout << s << std::flush;
     text += s;
-  };
-  char line[512];
+  }
+};
 
-  // ---- (a) the single-joint rig: Table 1 ------------------------------------------------
-  say("== (a) single-joint rig: 45 deg move, mode identified from the unshaped run ==\n");
+// (a) The single-joint rig: the mode identified from an unshaped run, the move sized to the
+// paper's unshaped residual, Table 1.
+void run_rig(const DemoArgs& args, DemoOutput& out) {
+  char line[512];
+  out.say("== (a) single-joint rig: 45 deg move, mode identified from the unshaped run ==\n");
   const Robot rig = load_robot("rig", 0.0);
   MoveOptions rig_o;
   rig_o.record_s = args.quick ? 3.0 : 6.0;
@@ -227,7 +200,7 @@ void run_demo(const DemoArgs& args) {
                 "%.5f; paper 17.872 rad/s, 0.0089\n",
                 rig_mode.frequency_hz, rig_mode.omega_rad_s(), rig_mode.damping_ratio,
                 rig_truth.frequency_hz, rig_truth.damping_ratio);
-  say(line);
+  out.say(line);
   std::vector<Shaper> rig_shapers;
   for (ShaperKind k : {ShaperKind::zv, ShaperKind::zvd, ShaperKind::ei}) {
     DesignRequest r;
@@ -260,9 +233,10 @@ void run_demo(const DemoArgs& args) {
                 "move sized to the paper's unshaped residual (%.3f m/s^2): speed fraction %.4f "
                 "(%.2f deg/s)\n",
                 kPaperRigPeak, rig_fraction, rig_o.limits.velocity_rad_s.front() / kDeg);
-  say(line);
+  out.say(line);
   const std::vector<MoveMetrics> rig_runs = compare_shapers(rig, rig_move, rig_shapers, rig_o);
-  say("Table 1   peak [m/s^2]  reduction  below 10 % [s]  | paper: peak  reduction  below 10 %\n");
+  out.say(
+      "Table 1   peak [m/s^2]  reduction  below 10 % [s]  | paper: peak  reduction  below 10 %\n");
   nlohmann::ordered_json t1 = nlohmann::ordered_json::array();
   std::string t1h = table_head({"shaper", "peak [m/s²]", "reduction", "below 10 % [s]",
                                 "paper peak", "paper reduction", "paper below 10 % [s]"});
@@ -276,7 +250,7 @@ void run_demo(const DemoArgs& args) {
     std::snprintf(line, sizeof line, "%-6s    %10.3f  %8.1f %%  %14.3f  |        %s  %9s  %10s\n",
                   m.shaper.c_str(), m.peak_residual_mps2, red, m.settle_time_s, pp.c_str(),
                   pr.c_str(), pt.c_str());
-    say(line);
+    out.say(line);
     t1.push_back({{"shaper", m.shaper},
                   {"peak_mps2", m.peak_residual_mps2},
                   {"reduction", red / 100},
@@ -285,14 +259,14 @@ void run_demo(const DemoArgs& args) {
     t1h += table_row({m.shaper, fmt("%.3f", m.peak_residual_mps2), s ? fmt("%.1f %%", red) : "/",
                       fmt("%.3f", m.settle_time_s), pp, pr, pt});
   }
-  results["rig"] = {
+  out.results["rig"] = {
       {"identified",
        {{"frequency_hz", rig_mode.frequency_hz}, {"damping_ratio", rig_mode.damping_ratio}}},
       {"truth",
        {{"frequency_hz", rig_truth.frequency_hz}, {"damping_ratio", rig_truth.damping_ratio}}},
       {"speed_fraction", rig_fraction},
       {"table1", t1}};
-  html +=
+  out.html +=
       "<h2>(a) Single-joint rig — Table 1</h2>\n<p>45° move at 500 Hz, its speed sized so "
       "that the unshaped residual is the paper's " +
       fmt("%.3f m/s²", kPaperRigPeak) + " (speed fraction " + fmt("%.4f", rig_fraction) +
@@ -304,9 +278,26 @@ void run_demo(const DemoArgs& args) {
       render_svg(
           sensitivity_plot("Rig shapers: sensitivity at ζ = " + fmt("%.4f", rig_mode.damping_ratio),
                            rig_shapers, rig_mode));
+}
 
-  // ---- (b) CR16: pose model, Tables 3, 4, 5 -------------------------------------------------
-  say("\n== (b) CR16: calibration on the twin (coarse grid), quadratic pose model ==\n");
+// The CR16's calibration on the twin and the two pose models fitted to it.
+struct CrModels {
+  RobotDescription cr;  // the twin's description: used only to score
+  std::filesystem::path nominal_path;
+  RobotDescription nominal;  // the deliberately wrong one the fit starts from
+  CalibrationDataset ds;
+  QuadraticPoseModel model;
+  CrossValidationResult cv;
+  PhysicsPoseModel physics;
+  std::optional<CrossValidationSummary> pcv;
+  std::string params_h;  // the physics parameters' HTML table rows
+};
+
+// (b) Calibration on the coarse grid, the quadratic model and the physics model, written to
+// DIR; the fitted physics parameters beside the twin's.
+CrModels calibrate_and_fit(const DemoArgs& args, std::size_t threads, DemoOutput& out) {
+  char line[512];
+  out.say("\n== (b) CR16: calibration on the twin (coarse grid), quadratic pose model ==\n");
   const RobotDescription cr = read_robot_description("cr16");
   // The nominal description a user of the arm would have: deliberately wrong. It plans the
   // calibration (the excitation strokes' aim, the limits), and the physics model starts from it.
@@ -337,14 +328,14 @@ void run_demo(const DemoArgs& args) {
                 ds.samples.size(), ds.identified_count(), args.quick ? "0,16" : "0,8,16", cal_s,
                 args.out.c_str(), model.rank(), 100 * cv.summary.errors.frequency.median,
                 100 * cv.summary.errors.frequency.p95, args.out.c_str());
-  say(line);
-  results["calibration"] = {{"grid", "coarse"},
-                            {"stops", ds.samples.size()},
-                            {"identified", ds.identified_count()},
-                            {"seconds", cal_s},
-                            {"cv_frequency_median", cv.summary.errors.frequency.median},
-                            {"cv_frequency_p95", cv.summary.errors.frequency.p95},
-                            {"cv_damping_median", cv.summary.errors.damping.median}};
+  out.say(line);
+  out.results["calibration"] = {{"grid", "coarse"},
+                                {"stops", ds.samples.size()},
+                                {"identified", ds.identified_count()},
+                                {"seconds", cal_s},
+                                {"cv_frequency_median", cv.summary.errors.frequency.median},
+                                {"cv_frequency_p95", cv.summary.errors.frequency.p95},
+                                {"cv_damping_median", cv.summary.errors.damping.median}};
   // The physics model, from the nominal description.
   PhysicsFitOptions po;
   po.threads = static_cast<unsigned>(threads);
@@ -367,8 +358,8 @@ void run_demo(const DemoArgs& args) {
                 .c_str()
           : "",
       args.out.c_str());
-  say(line);
-  say("  parameter                 nominal    fitted   twin's value\n");
+  out.say(line);
+  out.say("  parameter                 nominal    fitted   twin's value\n");
   nlohmann::ordered_json params = nlohmann::ordered_json::array();
   std::string params_h = table_head(
       {"parameter", "nominal (start)", "fitted", "± (relative)", "twin's value", "identifiable"});
@@ -381,7 +372,7 @@ void run_demo(const DemoArgs& args) {
     std::snprintf(line, sizeof line, "  %-24s %9.4g %9.4g  %9.4g%s\n", pp.name.c_str(), pp.nominal,
                   pp.value, truth,
                   pp.identifiable ? "" : "   (not identifiable: held by the prior)");
-    say(line);
+    out.say(line);
     params.push_back({{"name", pp.name},
                       {"nominal", pp.nominal},
                       {"fitted", pp.value},
@@ -392,16 +383,33 @@ void run_demo(const DemoArgs& args) {
                            fmt("%.1f %%", 100 * pp.log_std), fmt("%.4g", truth),
                            pp.identifiable ? "yes" : "no (prior)"});
   }
-  results["physics"] = {{"nominal", nominal_path.string()},
-                        {"fit_seconds", fit_s},
-                        {"higher_mode_samples", physics.higher_mode_samples},
-                        {"frequency_log_std", physics.frequency_log_std},
-                        {"parameters", params}};
+  out.results["physics"] = {{"nominal", nominal_path.string()},
+                            {"fit_seconds", fit_s},
+                            {"higher_mode_samples", physics.higher_mode_samples},
+                            {"frequency_log_std", physics.frequency_log_std},
+                            {"parameters", params}};
   if (pcv) {
-    results["physics"]["cv_frequency_median"] = pcv->errors.frequency.median;
-    results["physics"]["cv_frequency_p95"] = pcv->errors.frequency.p95;
+    out.results["physics"]["cv_frequency_median"] = pcv->errors.frequency.median;
+    out.results["physics"]["cv_frequency_p95"] = pcv->errors.frequency.p95;
   }
-  say("Table 3   pose q2..q5 [deg]  m   w_pred  w_true  err%  | paper err%   z_pred   z_true   "
+  return CrModels{cr, nominal_path, nominal, ds, model, cv, physics, pcv, params_h};
+}
+
+// Both models' predictions at the paper's ten points against the twin's modal truth.
+struct PaperPredictions {
+  std::vector<ModePrediction> preds, ppreds;  // quadratic, physics
+  std::vector<Mode> truths;
+  std::string t3h;  // Table 3's HTML rows
+};
+
+// Table 3.
+PaperPredictions table3(const CrModels& m, DemoOutput& out) {
+  const RobotDescription& cr = m.cr;
+  const QuadraticPoseModel& model = m.model;
+  const PhysicsPoseModel& physics = m.physics;
+  char line[512];
+  out.say(
+      "Table 3   pose q2..q5 [deg]  m   w_pred  w_true  err%  | paper err%   z_pred   z_true   "
       "err%  | paper err%  | physics w  err%\n");
   nlohmann::ordered_json t3 = nlohmann::ordered_json::array();
   std::string t3h =
@@ -431,7 +439,7 @@ void run_demo(const DemoArgs& args) {
                   pose.c_str(), p.payload_kg, pr.mode().omega_rad_s(), tr.omega_rad_s(), ew,
                   p.omega_err_pct, pr.damping_ratio, tr.damping_ratio, ez, p.zeta_err_pct,
                   pp.mode().omega_rad_s(), epw);
-    say(line);
+    out.say(line);
     t3.push_back({{"pose_deg", p.q_deg},
                   {"payload_kg", p.payload_kg},
                   {"omega_pred_rad_s", pr.mode().omega_rad_s()},
@@ -451,8 +459,22 @@ void run_demo(const DemoArgs& args) {
                       fmt("%.2f %%", p.zeta_err_pct), fmt("%.2f", pp.mode().omega_rad_s()),
                       fmt("%.2f %%", epw)});
   }
-  results["table3"] = t3;
+  out.results["table3"] = t3;
+  return PaperPredictions{preds, ppreds, truths, t3h};
+}
 
+// The runs at the paper's points: per point, unshaped, the paper's three shapers from the
+// quadratic model, three two-mode shapers from the physics model and the model commands.
+struct PaperPointRuns {
+  std::vector<std::vector<MoveMetrics>> runs;
+  std::vector<std::vector<Shaper>> shapers;
+};
+
+PaperPointRuns run_paper_points(const DemoArgs& args, const CrModels& m,
+                                const PaperPredictions& pred, std::size_t threads) {
+  const RobotDescription& cr = m.cr;
+  const PhysicsPoseModel& physics = m.physics;
+  const std::vector<ModePrediction>& preds = pred.preds;
   // Table 4 and 5: a 30°/30° J2/J3 move ending at each paper point, shapers from the model.
   MoveOptions cr_o;
   cr_o.record_s = args.quick ? 1.5 : 4.0;
@@ -465,50 +487,43 @@ void run_demo(const DemoArgs& args) {
   };
   std::vector<std::vector<MoveMetrics>> t5runs(std::size(kPaperPoints));
   std::vector<std::vector<Shaper>> t5shapers(std::size(kPaperPoints));
-  {
-    std::atomic<std::size_t> next{0};
-    std::mutex mu;
-    std::exception_ptr failure;
-    auto work = [&] {
-      for (std::size_t i; (i = next++) < std::size(kPaperPoints);) {
-        try {
-          const PaperPoint& p = kPaperPoints[i];
-          const Robot robot(cr, default_payload(cr, p.payload_kg));
-          std::vector<Shaper> s = evaluation_shapers({&preds[i], 1}, cr_o.command_rate_hz);
-          s.resize(3);  // the paper's three: ZV, ZVD, EI, from the quadratic model
-          // Ours: the physics model's two lowest modes, ZVD, EI and EI2 of both.
-          JointPose jp{};
-          const std::vector<double> q = pose_of(p);
-          std::copy(q.begin(), q.end(), jp.begin());
-          const std::vector<Shaper> two =
-              evaluation_shapers(physics.predict_modes(jp, p.payload_kg, 2), cr_o.command_rate_hz);
-          s.insert(s.end(), two.begin() + 1, two.begin() + 4);
-          MoveOptions o = cr_o;
-          o.seed += i;
-          const MoveSpec mv = move_to(pose_of(p), p.payload_kg);
-          t5runs[i] = compare_shapers(robot, mv, s, o);
-          t5shapers[i] = s;
-          // The model commands from the physics model (docs/commands.md).
-          const std::vector<ModePrediction> modes = physics.predict_modes(jp, p.payload_kg, 2);
-          for (const CommandMethod& method : default_command_methods()) {
-            t5runs[i].push_back(run_command_method(robot, physics, mv, method, modes, o,
-                                                   t5runs[i].front().threshold_mps2, p.payload_kg));
-          }
-        } catch (...) {
-          const std::lock_guard lock(mu);
-          failure = std::current_exception();
-        }
-      }
-    };
-    std::vector<std::thread> pool;
-    for (std::size_t k = 0; k < threads; ++k) pool.emplace_back(work);
-    for (auto& t : pool) t.join();
-    if (failure) std::rethrow_exception(failure);
-  }
-  // Table 4: the paper's point 2 (θ2 = 30°, 8 kg), where its model was most accurate.
-  const std::size_t t4i = 1;
-  const std::vector<MoveMetrics>& t4 = t5runs[t4i];
-  say("\nTable 4 (q = 0/30/0/0/0/0 deg, 8 kg)  peak [g]  reduction  below 10 % [s]  | paper: "
+  // One paper point per task on the pool; each point's results go to its own slot.
+  detail::parallel_for(std::size(kPaperPoints), static_cast<unsigned>(threads), [&](std::size_t i) {
+    const PaperPoint& p = kPaperPoints[i];
+    const Robot robot(cr, default_payload(cr, p.payload_kg));
+    std::vector<Shaper> s = evaluation_shapers({&preds[i], 1}, cr_o.command_rate_hz);
+    s.resize(3);  // the paper's three: ZV, ZVD, EI, from the quadratic model
+    // Ours: the physics model's two lowest modes, ZVD, EI and EI2 of both.
+    JointPose jp{};
+    const std::vector<double> q = pose_of(p);
+    std::copy(q.begin(), q.end(), jp.begin());
+    const std::vector<Shaper> two =
+        evaluation_shapers(physics.predict_modes(jp, p.payload_kg, 2), cr_o.command_rate_hz);
+    s.insert(s.end(), two.begin() + 1, two.begin() + 4);
+    MoveOptions o = cr_o;
+    o.seed += i;
+    const MoveSpec mv = move_to(pose_of(p), p.payload_kg);
+    t5runs[i] = compare_shapers(robot, mv, s, o);
+    t5shapers[i] = s;
+    // The model commands from the physics model (docs/commands.md).
+    const std::vector<ModePrediction> modes = physics.predict_modes(jp, p.payload_kg, 2);
+    for (const CommandMethod& method : default_command_methods()) {
+      t5runs[i].push_back(run_command_method(robot, physics, mv, method, modes, o,
+                                             t5runs[i].front().threshold_mps2, p.payload_kg));
+    }
+  });
+  return PaperPointRuns{t5runs, t5shapers};
+}
+
+// Table 4: the paper's point 2 (θ2 = 30°, 8 kg), where its model was most accurate.
+constexpr std::size_t kTable4Point = 1;
+
+// Table 4; returns its HTML rows.
+std::string table4(const PaperPointRuns& runs, DemoOutput& out) {
+  const std::vector<MoveMetrics>& t4 = runs.runs[kTable4Point];
+  char line[512];
+  out.say(
+      "\nTable 4 (q = 0/30/0/0/0/0 deg, 8 kg)  peak [g]  reduction  below 10 % [s]  | paper: "
       "peak [g]  reduction  below 10 %\n");
   nlohmann::ordered_json t4j = nlohmann::ordered_json::array();
   std::string t4h = table_head({"shaper", "peak [g]", "reduction", "below 10 % [s]",
@@ -527,7 +542,7 @@ void run_demo(const DemoArgs& args) {
     std::snprintf(line, sizeof line, "%-9s %34.4f  %8.1f %%  %14.3f  |  %14s  %9s  %10s\n",
                   m.shaper.c_str(), m.peak_residual_mps2 / kStandardGravity, red, m.settle_time_s,
                   pp.c_str(), pr.c_str(), pt.c_str());
-    say(line);
+    out.say(line);
     t4j.push_back({{"shaper", m.shaper},
                    {"peak_g", m.peak_residual_mps2 / kStandardGravity},
                    {"reduction", red / 100},
@@ -536,8 +551,21 @@ void run_demo(const DemoArgs& args) {
     t4h += table_row({m.shaper, fmt("%.4f", m.peak_residual_mps2 / kStandardGravity),
                       s ? fmt("%.1f %%", red) : "/", fmt("%.3f", m.settle_time_s), pp, pr, pt});
   }
-  results["table4"] = t4j;
-  say("\nTable 5   q2..q5 [deg]   m    ZV %   ZVD %   EI %  | paper ZV %  ZVD %   EI %  | "
+  out.results["table4"] = t4j;
+  return t4h;
+}
+
+// Table 5's HTML rows and its means over the table.
+struct Table5 {
+  std::string t5h;
+  double sum_ours = 0, sum_paper = 0, sum_physics = 0;
+};
+
+Table5 table5(const PaperPointRuns& runs, DemoOutput& out) {
+  const std::vector<std::vector<MoveMetrics>>& t5runs = runs.runs;
+  char line[512];
+  out.say(
+      "\nTable 5   q2..q5 [deg]   m    ZV %   ZVD %   EI %  | paper ZV %  ZVD %   EI %  | "
       "physics, 2 modes: ZVD %  EI %  EI2 %  | model %  model+zv %  | unshaped [m/s^2]\n");
   nlohmann::ordered_json t5 = nlohmann::ordered_json::array();
   std::string t5h =
@@ -566,7 +594,7 @@ void run_demo(const DemoArgs& args) {
                   "%21.1f  %5.1f  %5.1f  |  %6.1f  %9.1f   |  %8.3f\n",
                   pose.c_str(), p.payload_kg, zv, zvd, ei, p.zv_pct, p.zvd_pct, p.ei_pct, zvd2,
                   ei2m, ei22, mc, mczv, r[0].peak_residual_mps2);
-    say(line);
+    out.say(line);
     t5.push_back({{"pose_deg", p.q_deg},
                   {"payload_kg", p.payload_kg},
                   {"unshaped_peak_mps2", r[0].peak_residual_mps2},
@@ -591,10 +619,26 @@ void run_demo(const DemoArgs& args) {
                 "          mean over the table: paper's method on the twin %.1f %%, paper %.1f %%, "
                 "physics two-mode %.1f %%, model command %.1f %% (worst %.1f %%)\n",
                 sum_ours / 30, sum_paper / 30, sum_physics / 30, sum_model / 10, worst_model);
-  say(line);
-  results["table5"] = t5;
+  out.say(line);
+  out.results["table5"] = t5;
+  return Table5{t5h, sum_ours, sum_paper, sum_physics};
+}
 
-  html +=
+// The report's section (b).
+void cr16_html(const CrModels& m, const PaperPredictions& pred, const PaperPointRuns& runs,
+               const std::string& t4h, const Table5& t5, DemoOutput& out) {
+  const CalibrationDataset& ds = m.ds;
+  const CrossValidationResult& cv = m.cv;
+  const std::filesystem::path& nominal_path = m.nominal_path;
+  const std::string& params_h = m.params_h;
+  const std::string& t3h = pred.t3h;
+  const std::vector<ModePrediction>& preds = pred.preds;
+  const std::vector<MoveMetrics>& t4 = runs.runs[kTable4Point];
+  const std::vector<std::vector<Shaper>>& t5shapers = runs.shapers;
+  constexpr std::size_t t4i = kTable4Point;
+  const std::string& t5h = t5.t5h;
+  const double sum_ours = t5.sum_ours, sum_paper = t5.sum_paper, sum_physics = t5.sum_physics;
+  out.html +=
       "<h2>(b) CR16 — calibration and pose model (Table 3)</h2>\n<p>Calibration on the twin: " +
       std::to_string(ds.samples.size()) +
       " stops of one long motion over the coarse grid (each approached by an excitation stroke "
@@ -619,14 +663,23 @@ void run_demo(const DemoArgs& args) {
       html_escape(fmt(", the paper %.1f %%", sum_paper / 30)) +
       html_escape(fmt(", physics model with two-mode shapers %.1f %%.", sum_physics / 30)) +
       "</p>\n";
+}
 
+// (c) The same random moves with shapers from each model.
+void random_poses(const DemoArgs& args, const CrModels& m, const PaperPredictions& pred,
+                  std::size_t threads, DemoOutput& out) {
+  const QuadraticPoseModel& model = m.model;
+  const PhysicsPoseModel& physics = m.physics;
+  const std::vector<ModePrediction>&preds = pred.preds, &ppreds = pred.ppreds;
+  const std::vector<Mode>& truths = pred.truths;
+  char line[512];
   // ---- (c) random poses ------------------------------------------------------------------
   // The same random moves (same seed) with shapers from each model: the quadratic model's one
   // mode (the paper's method), the physics model's two lowest modes (ours).
   const std::size_t n = args.quick ? 4 : 30;
   std::snprintf(line, sizeof line,
                 "\n== (c) random-pose evaluation: %zu moves, payload 0-16 kg ==\n", n);
-  say(line);
+  out.say(line);
   EvaluationOptions eo;
   eo.poses = n;
   eo.seed = 2026;
@@ -635,15 +688,15 @@ void run_demo(const DemoArgs& args) {
   eo.move.keep_trace = false;
   eo.progress = stderr_progress("evaluate", "moves");
   eo.modes = 1;
-  say("-- quadratic model, shapers for its one mode --\n");
+  out.say("-- quadratic model, shapers for its one mode --\n");
   const EvaluationResult ev = evaluate("cr16", model, eo);
-  say(evaluation_text(ev));
+  out.say(evaluation_text(ev));
   eo.modes = 2;
-  say("\n-- physics model, shapers for its two lowest modes --\n");
+  out.say("\n-- physics model, shapers for its two lowest modes --\n");
   const EvaluationResult evp = evaluate("cr16", physics, eo);
-  say(evaluation_text(evp));
-  results["evaluation"] = evaluation_json(ev);
-  results["evaluation_physics"] = evaluation_json(evp);
+  out.say(evaluation_text(evp));
+  out.results["evaluation"] = evaluation_json(ev);
+  out.results["evaluation_physics"] = evaluation_json(evp);
 
   Plot scatter;
   scatter.title = "Predicted vs twin modal truth: first-mode frequency";
@@ -703,20 +756,24 @@ void run_demo(const DemoArgs& args) {
                       fmt("%.3f", s.median_settle_s), std::to_string(s.unsettled)});
     return t;
   };
-  html += "<h2>(c) Random poses and payloads</h2>\n<p>" + std::to_string(n) +
-          " random moves to held-out poses (payload 0–16 kg, the same moves for both models). "
-          "Quadratic model, shapers for its one mode (median frequency error at the targets " +
-          fmt("%.2f %%", 100 * ev.median_frequency_error) + "):</p>\n<table>" + summary_table(ev) +
-          "</table>\n<p>Physics model, shapers for its two lowest modes (median frequency error " +
-          fmt("%.2f %%", 100 * evp.median_frequency_error) + "):</p>\n<table>" +
-          summary_table(evp) + "</table>\n" + render_svg(scatter) + render_svg(tradeoff);
+  out.html +=
+      "<h2>(c) Random poses and payloads</h2>\n<p>" + std::to_string(n) +
+      " random moves to held-out poses (payload 0–16 kg, the same moves for both models). "
+      "Quadratic model, shapers for its one mode (median frequency error at the targets " +
+      fmt("%.2f %%", 100 * ev.median_frequency_error) + "):</p>\n<table>" + summary_table(ev) +
+      "</table>\n<p>Physics model, shapers for its two lowest modes (median frequency error " +
+      fmt("%.2f %%", 100 * evp.median_frequency_error) + "):</p>\n<table>" + summary_table(evp) +
+      "</table>\n" + render_svg(scatter) + render_svg(tradeoff);
+}
 
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  results["wall_time_s"] = wall;
-  results["quick"] = args.quick;
+// DIR/report.html and DIR/results.json.
+void write_report(const DemoArgs& args, double wall, DemoOutput& out) {
+  char line[512];
+  out.results["wall_time_s"] = wall;
+  out.results["quick"] = args.quick;
   std::snprintf(line, sizeof line, "\nwall time %.1f s; report: %s/report.html\n", wall,
                 args.out.c_str());
-  say(line);
+  out.say(line);
   const std::string page =
       "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>settle demo</title>\n"
       "<style>body{font-family:sans-serif;max-width:1060px;margin:1em auto;color:#222}"
@@ -729,9 +786,26 @@ void run_demo(const DemoArgs& args) {
       "commanded motion ends; times from the end of the unshaped command. Paper numbers from "
       "its Tables 1, 3, 4, 5. The pose model is fitted to the calibration run's identified "
       "stops, as on a real arm; the twin's modal truth is used only to score it.</p>\n" +
-      html + "<p>" + html_escape(fmt("Wall time %.1f s.", wall)) + "</p>\n</body></html>\n";
+      out.html + "<p>" + html_escape(fmt("Wall time %.1f s.", wall)) + "</p>\n</body></html>\n";
   write_file_atomic(std::filesystem::path(args.out) / "report.html", page);
-  write_file_atomic(std::filesystem::path(args.out) / "results.json", results.dump(2) + "\n");
+  write_file_atomic(std::filesystem::path(args.out) / "results.json", out.results.dump(2) + "\n");
+}
+
+void run_demo(const DemoArgs& args) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::size_t threads = detail::thread_count(static_cast<unsigned>(args.threads));
+  std::filesystem::create_directories(args.out);
+  DemoOutput out;
+  run_rig(args, out);
+  const CrModels models = calibrate_and_fit(args, threads, out);
+  const PaperPredictions pred = table3(models, out);
+  const PaperPointRuns runs = run_paper_points(args, models, pred, threads);
+  const std::string t4h = table4(runs, out);
+  const Table5 t5 = table5(runs, out);
+  cr16_html(models, pred, runs, t4h, t5, out);
+  random_poses(args, models, pred, threads, out);
+  write_report(args, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+               out);
 }
 
 }  // namespace
