@@ -151,8 +151,9 @@ std::vector<double> excitation_pose(const Robot& robot, std::span<const double> 
   // components of M φ₁ excites the first mode most per degree of stroke. A fixed pattern
   // misses it at many poses (with (+, −, +) 9 % of the coarse grid's stops gave mode 2 or 3).
   std::array<double, 3> direction{1.0, -1.0, 1.0};
-  try {
-    const ModalAnalysis modal = robot.modes(pose_rad);
+  // An unstable equilibrium has no modes to aim at; the fixed pattern still excites the arm.
+  if (const Outcome<ModalAnalysis> found = robot.try_modes(pose_rad); found.ok()) {
+    const ModalAnalysis& modal = *found.value;
     const Eigen::MatrixXd m = robot.mass_matrix(modal.rest.link_rad);
     const std::vector<double>& shape = modal.modes.front().joint_shape;
     const Eigen::VectorXd participation =
@@ -168,8 +169,6 @@ std::vector<double> excitation_pose(const Robot& robot, std::span<const double> 
     } else {
       direction = {1.0, -1.0, 1.0};
     }
-  } catch (const NoResult&) {
-    // An unstable equilibrium has no modes to aim at; the fixed pattern still excites the arm.
   }
   const double sign = index % 2 == 0 ? 1.0 : -1.0;
   for (double amplitude = excitation_deg * kDeg; amplitude >= excitation_deg * kDeg / 8;
@@ -359,7 +358,7 @@ CalibrationReport run_calibration_on_twin(const RobotDescription& robot,
     results[c] = extract_calibration(log.time_s, log.command_rad, log.acc_mps2,
                                      options.payloads_kg[k.payload], options.identify);
     if (options.fit_servo && k.begin == 0) {
-      servo[k.payload] = estimate_servo(log.time_s, log.command_rad, log.encoder_rad);
+      servo[k.payload] = estimate_servo(log.time_s, log.command_rad, log.encoder_rad).value;
     }
     const std::lock_guard lock(mutex);
     done += k.end - k.begin;

@@ -137,11 +137,8 @@ CalibrationReport calibration_report_from_log(const CsvTable& log, double payloa
     }
   }
   if (encoders.size() == kPoseJointCount) {
-    try {
-      report.dataset.servo = estimate_servo(log.column("time_s"), commands, encoders);
-    } catch (const NoResult&) {
-      // No lag the model explains: the model command then does not invert one.
-    }
+    // Without a lag the model explains, the model command does not invert one.
+    report.dataset.servo = estimate_servo(log.column("time_s"), commands, encoders).value;
   }
   return report;
 }

@@ -232,7 +232,9 @@ Shaper discretize(const Shaper& shaper, const Mode& mode, double sample_rate_hz)
   return make_shaper(shaper.name, shaper.modes, std::move(impulses), sample_rate_hz);
 }
 
-Shaper design(const DesignRequest& request) {
+namespace {
+
+Shaper design_or_throw(const DesignRequest& request) {
   if (request.modes.empty()) throw InvalidArgument("a design needs at least one mode; none given");
   for (const Mode& m : request.modes) detail::check_design_mode(m, request.sample_rate_hz);
   if (request.kind != ShaperKind::si) {
@@ -314,6 +316,23 @@ Shaper design(const DesignRequest& request) {
   for (std::size_t i = 1; i < request.modes.size(); ++i)
     result = convolve(result, one(request.modes[i]));
   return result;
+}
+
+}  // namespace
+
+Outcome<Shaper> try_design(const DesignRequest& request) {
+  // The searches inside (SI's length search and its work budget, the EI family's Newton solve)
+  // stop from deep in their loops by throwing NoResult; this is the one place that turns it
+  // into the status the caller gets.
+  try {
+    return {design_or_throw(request), {}};
+  } catch (const NoResult& e) {
+    return {std::nullopt, e.what()};
+  }
+}
+
+Shaper design(const DesignRequest& request) {
+  return try_design(request).take();
 }
 
 }  // namespace settle

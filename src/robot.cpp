@@ -845,6 +845,10 @@ double Robot::gravity_energy_j(std::span<const double> q) const {
 }
 
 StaticState Robot::equilibrium(std::span<const double> pose) const {
+  return try_equilibrium(pose).take();
+}
+
+Outcome<StaticState> Robot::try_equilibrium(std::span<const double> pose) const {
   check_pose(pose);
   const mjModel* m = model();
   DataLease d(*workspaces_, m);
@@ -867,9 +871,9 @@ StaticState Robot::equilibrium(std::span<const double> pose) const {
     converged = change < 1e-14;
   }
   if (!converged) {
-    throw NoResult("robot '" + description_.name +
-                   "': no static equilibrium found at this pose (gravity outweighs the joint "
-                   "springs)");
+    return {std::nullopt, "robot '" + description_.name +
+                              "': no static equilibrium found at this pose (gravity outweighs "
+                              "the joint springs)"};
   }
   StaticState s;
   s.pose_rad.assign(pose.begin(), pose.end());
@@ -881,7 +885,7 @@ StaticState Robot::equilibrium(std::span<const double> pose) const {
     s.torque_nm.push_back(spring_of_dof_[i].stiffness.torque_nm(phi));
     s.tangent_nm_per_rad.push_back(spring_of_dof_[i].stiffness.tangent_nm_per_rad(phi));
   }
-  return s;
+  return {std::move(s), {}};
 }
 
 Eigen::MatrixXd Robot::effective_stiffness(const StaticState& rest) const {
@@ -916,8 +920,14 @@ Eigen::MatrixXd Robot::damping_matrix(const StaticState& rest) const {
 }
 
 ModalAnalysis Robot::modes(std::span<const double> pose) const {
+  return try_modes(pose).take();
+}
+
+Outcome<ModalAnalysis> Robot::try_modes(std::span<const double> pose) const {
+  Outcome<StaticState> rest = try_equilibrium(pose);
+  if (!rest.ok()) return {std::nullopt, std::move(rest.message)};
   ModalAnalysis result;
-  result.rest = equilibrium(pose);
+  result.rest = std::move(*rest.value);
   const auto& q = result.rest.link_rad;
   const Eigen::MatrixXd M = mass_matrix(q);
   const Eigen::MatrixXd K = effective_stiffness(result.rest);
@@ -926,14 +936,15 @@ ModalAnalysis Robot::modes(std::span<const double> pose) const {
   // K φ = ω² M φ with φᵀ M φ = 1 (Eigen's normalisation for this problem type).
   Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> eig(K, M);
   if (eig.info() != Eigen::Success) {
-    throw NoResult("robot '" + description_.name + "': the modal eigenproblem did not converge");
+    return {std::nullopt,
+            "robot '" + description_.name + "': the modal eigenproblem did not converge"};
   }
   for (Eigen::Index k = 0; k < eig.eigenvalues().size(); ++k) {
     const double w2 = eig.eigenvalues()[k];
     if (!(w2 > 0)) {
-      throw NoResult("robot '" + description_.name +
-                     "': the rest pose is unstable (a mode has omega^2 = " + format_number(w2) +
-                     ")");
+      return {std::nullopt,
+              "robot '" + description_.name +
+                  "': the rest pose is unstable (a mode has omega^2 = " + format_number(w2) + ")"};
     }
     const double w = std::sqrt(w2);
     const Eigen::VectorXd phi = eig.eigenvectors().col(k);
@@ -954,7 +965,7 @@ ModalAnalysis Robot::modes(std::span<const double> pose) const {
     }
     result.modes.push_back(std::move(mode));
   }
-  return result;
+  return {std::move(result), {}};
 }
 
 Robot load_robot(std::string_view name_or_path, double payload_kg) {

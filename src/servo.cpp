@@ -194,9 +194,9 @@ ServoEstimate ServoEstimate::from_fields(std::string_view fields, std::string_vi
   return e;
 }
 
-ServoEstimate estimate_servo(std::span<const double> time_s,
-                             std::span<const std::vector<double>> command_rad,
-                             std::span<const std::vector<double>> encoder_rad) {
+Outcome<ServoEstimate> estimate_servo(std::span<const double> time_s,
+                                      std::span<const std::vector<double>> command_rad,
+                                      std::span<const std::vector<double>> encoder_rad) {
   const std::size_t n = time_s.size();
   if (command_rad.size() != encoder_rad.size() || command_rad.empty()) {
     throw InvalidData("servo fit: " + std::to_string(command_rad.size()) + " command and " +
@@ -318,10 +318,10 @@ ServoEstimate estimate_servo(std::span<const double> time_s,
 
   const Fit all = fit(p, 0, p.end);
   if (all.at_bound) {
-    throw NoResult(
-        "servo fit: no bandwidth in [0.5, 2000] Hz explains the lag between the "
-        "setpoints and the encoders (best " +
-        format_number(all.omega / (2 * std::numbers::pi)) + " Hz at the edge)");
+    return {std::nullopt,
+            "servo fit: no bandwidth in [0.5, 2000] Hz explains the lag between "
+            "the setpoints and the encoders (best " +
+                format_number(all.omega / (2 * std::numbers::pi)) + " Hz at the edge)"};
   }
   const std::size_t half = p.end / 2;
   const Fit first = fit(p, 0, half, &all), second = fit(p, half, p.end, &all);
@@ -352,7 +352,7 @@ ServoEstimate estimate_servo(std::span<const double> time_s,
   e.residual_rms_rad = std::sqrt(all.cost / std::max(1.0, m));
   e.lag_rms_rad = std::sqrt(lag / std::max(1.0, m));
   e.samples = used;
-  return e;
+  return {std::move(e), {}};
 }
 
 }  // namespace settle

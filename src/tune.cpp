@@ -160,14 +160,20 @@ TuneResult tune(const Mode& mode, double frequency_std_hz, double damping_std,
       request.damping_range = r.damping;
     }
     try {
+      Outcome<Shaper> designed = try_design(request);
+      if (!designed.ok()) {
+        r.skipped.push_back(std::string(to_string(kind)) + ": " + designed.message);
+        continue;
+      }
       TuneCandidate c;
-      c.shaper = design(request);
+      c.shaper = std::move(*designed.value);
       c.delay_s = c.shaper.duration_s();
       c.worst = worst_residual(c.shaper, r.band_hz, r.damping, options.dampings, options.points);
       c.residual_at_mode = residual_vibration(c.shaper, mode);
       c.meets_vtol = c.worst.residual <= options.vtol * (1.0 + 1e-6);
       r.candidates.push_back(std::move(c));
-    } catch (const Error& e) {
+    } catch (const InvalidArgument& e) {
+      // A kind the grid cannot hold (its impulses would span more samples than a design may).
       r.skipped.push_back(std::string(to_string(kind)) + ": " + e.what());
     }
   }

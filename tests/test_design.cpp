@@ -529,6 +529,33 @@ TEST(DesignSi, RejectsBadSpecs) {
   EXPECT_THROW(si(SiSpec{{{0.5, 200.0, 0.0, 0.0}}, 0.001, 0.0}), NoResult);
 }
 
+// The status form: a valid request no shaper meets comes back empty with the reason, which
+// design() throws as NoResult; an invalid request throws in both forms.
+TEST(DesignRequest, TryDesignSaysWhyNoShaperMeetsAValidRequest) {
+  DesignRequest r;
+  r.kind = ShaperKind::si;
+  r.modes = {Mode{10.0, 0.0}};
+  r.vtol = 0.001;
+  r.band_hz = Range{0.5, 200.0};  // 20 periods of 0.5 Hz cannot hold 0.1 % up to 200 Hz
+  const Outcome<Shaper> none = try_design(r);
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.message.find("si: no positive shaper"), std::string::npos) << none.message;
+  try {
+    (void)design(r);
+    ADD_FAILURE() << "design() returned a shaper";
+  } catch (const NoResult& e) {
+    EXPECT_EQ(std::string(e.what()), none.message);
+  }
+  r.band_hz = Range{8.0, 12.0};
+  r.vtol = 0.05;
+  const Outcome<Shaper> some = try_design(r);
+  ASSERT_TRUE(some.ok()) << some.message;
+  EXPECT_TRUE(some.message.empty());
+  EXPECT_EQ(*some.value, design(r));
+  r.modes.clear();
+  EXPECT_THROW((void)try_design(r), InvalidArgument);
+}
+
 // A wide band on a fine grid needs a long shaper and many cuts: the design stops at its work
 // bound (counted operations, the same on every machine) with NoResult instead of running for
 // tens of seconds (1 to 20 Hz at 1 kHz took 20 s before the bound).

@@ -477,6 +477,24 @@ TEST(RobotKinematics, QueriesDoNotDependOnEarlierQueriesOrOtherThreads) {
 
 // ---- equilibrium and modes ------------------------------------------------------------------
 
+TEST(RobotModes, NoEquilibriumIsAStatusInTheTryForms) {
+  // Joint 2 ten thousand times softer: gravity outweighs its spring, there is no rest.
+  RobotDescription d = read_robot_description("cr16");
+  for (double& k : d.joints[1].stiffness.stiffness_nm_per_rad) k *= 1e-4;
+  const Robot r(d, default_payload(d, 16));
+  const std::vector<double> q = deg({0, 60, 0, 0, 0, 0});
+  const Outcome<ModalAnalysis> none = r.try_modes(q);
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.message.find("no static equilibrium"), std::string::npos) << none.message;
+  EXPECT_FALSE(r.try_equilibrium(q).ok());
+  EXPECT_THROW((void)r.modes(q), NoResult);
+  EXPECT_THROW((void)r.try_modes(deg({0, 0, 0})), InvalidArgument);  // bad input still throws
+  const Robot ok = load_robot("cr16", 16);
+  const Outcome<ModalAnalysis> some = ok.try_modes(q);
+  ASSERT_TRUE(some.ok()) << some.message;
+  EXPECT_EQ(*some.value, ok.modes(q));
+}
+
 TEST(RobotModes, EquilibriumBalancesGravity) {
   const Robot r = load_robot("cr16", 16);
   const StaticState s = r.equilibrium(deg({0, -90, 0, 0, 90, 0}));  // arm horizontal

@@ -16,6 +16,7 @@
 #include <string_view>
 #include <vector>
 
+#include "settle/error.hpp"
 #include "settle/mode.hpp"
 #include "settle/shaper.hpp"
 
@@ -168,7 +169,13 @@ struct DesignRequest {
   friend bool operator==(const DesignRequest&, const DesignRequest&) = default;
 };
 
-/// Designs the shaper a request describes (the one entry point the CLI and Python use).
+/// Designs the shaper a request describes (the one entry point the CLI and Python use). Throws
+/// InvalidArgument for an invalid request (see the kinds' functions above); when no shaper
+/// meets a valid one (an infeasible or too costly SI specification, an EI solve that does not
+/// converge) the Outcome is empty and says why.
+Outcome<Shaper> try_design(const DesignRequest& request);
+
+/// try_design(), for callers to whom "no shaper" is an error: the shaper, or NoResult.
 Shaper design(const DesignRequest& request);
 
 }  // namespace settle

@@ -22,6 +22,7 @@
 
 #include <Eigen/Dense>
 
+#include "settle/error.hpp"
 #include "settle/mode.hpp"
 
 struct mjModel_;
@@ -369,6 +370,9 @@ class Robot {
   /// InvalidArgument for a bad pose, NoResult when the fixed-point iteration does not converge
   /// (gravity stronger than the springs).
   [[nodiscard]] StaticState equilibrium(std::span<const double> pose_rad) const;
+  /// equilibrium(), with "no equilibrium" as an empty Outcome and its message instead of
+  /// NoResult (InvalidArgument for a bad pose still throws).
+  [[nodiscard]] Outcome<StaticState> try_equilibrium(std::span<const double> pose_rad) const;
   /// Small-amplitude stiffness K_eff = K_t + K_h + ∂g/∂q at a static state [N·m/rad],
   /// dof() × dof(): the springs' tangents, plus, for a drive with hysteresis, its Dahl slope σ
   /// (DriveEffects::hysteresis_stiffness_nm_per_rad), the stiffness a vibration much smaller
@@ -388,6 +392,9 @@ class Robot {
   /// damping ratio from D, the TCP direction J(q*) φ; ascending. Throws InvalidArgument for a
   /// bad pose, NoResult for an unstable equilibrium.
   [[nodiscard]] ModalAnalysis modes(std::span<const double> pose_rad) const;
+  /// modes(), with "no modes" (no equilibrium, an unstable one, an eigenproblem that does not
+  /// converge) as an empty Outcome and its message instead of NoResult.
+  [[nodiscard]] Outcome<ModalAnalysis> try_modes(std::span<const double> pose_rad) const;
 
   /// The MuJoCo model (scaled, payload merged, constraints disabled). Owned by the robot.
   [[nodiscard]] const mjModel_* model() const { return model_.get(); }

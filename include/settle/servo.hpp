@@ -16,6 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "settle/error.hpp"
+
 namespace settle {
 
 /// A fitted servo lag.
@@ -50,10 +52,10 @@ struct ServoEstimate {
 /// Fits the servo lag to a log: sample times [s] (strictly increasing, close to uniform),
 /// per joint the setpoint in force at each sample and the encoder angle [rad]. Joints that do
 /// not move are skipped. Throws InvalidData when the sizes disagree, nothing moves, or the
-/// setpoints never change at a steady rate; NoResult when no bandwidth in [0.5, 2000] Hz
-/// explains the lag (the fit's optimum is at a bound).
-ServoEstimate estimate_servo(std::span<const double> time_s,
-                             std::span<const std::vector<double>> command_rad,
-                             std::span<const std::vector<double>> encoder_rad);
+/// setpoints never change at a steady rate. An empty Outcome, with the reason, when no
+/// bandwidth in [0.5, 2000] Hz explains the lag (the fit's optimum is at a bound).
+Outcome<ServoEstimate> estimate_servo(std::span<const double> time_s,
+                                      std::span<const std::vector<double>> command_rad,
+                                      std::span<const std::vector<double>> encoder_rad);
 
 }  // namespace settle
