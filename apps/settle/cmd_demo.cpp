@@ -72,7 +72,15 @@ Plot traces_plot(const std::string& title, const std::vector<MoveMetrics>& runs)
   for (const MoveMetrics& m : runs) p.series.push_back(trace_series(m, m.shaper));
   p.width_px = 1000;
   p.height_px = 340;
+  // The residuals span decades (an unshaped ring-down against a model command at the noise).
+  p.y_log = true;
   return p;
+}
+
+// A figure of the report: the plot and a one-sentence caption of what it shows.
+std::string figure(const Plot& plot, const std::string& caption) {
+  return "<figure>" + render_svg(plot) + "<figcaption>" + html_escape(caption) +
+         "</figcaption></figure>\n";
 }
 
 Plot sensitivity_plot(const std::string& title, const std::vector<Shaper>& shapers,
@@ -274,10 +282,16 @@ void run_rig(const DemoArgs& args, DemoOutput& out) {
       fmt("%.4f Hz", rig_mode.frequency_hz) + ", ζ = " + fmt("%.5f", rig_mode.damping_ratio) +
       " (modal truth " + fmt("%.4f Hz", rig_truth.frequency_hz) +
       ", ζ = " + fmt("%.5f", rig_truth.damping_ratio) + "; paper 2.844 Hz, 0.0089).</p>\n<table>" +
-      t1h + "</table>\n" + render_svg(traces_plot("Rig: residual acceleration", rig_runs)) +
-      render_svg(
+      t1h + "</table>\n" +
+      figure(traces_plot("Rig: residual acceleration", rig_runs),
+             "The rig's residual acceleration after the move, unshaped and with each shaper, "
+             "on a logarithmic axis (each grid line a factor of 10).") +
+      figure(
           sensitivity_plot("Rig shapers: sensitivity at ζ = " + fmt("%.4f", rig_mode.damping_ratio),
-                           rig_shapers, rig_mode));
+                           rig_shapers, rig_mode),
+          "Residual vibration left by each rig shaper when the real mode is off the one it was "
+          "designed for: how wrong the identified frequency may be before a shaper stops "
+          "working.");
 }
 
 // The CR16's calibration on the twin and the two pose models fitted to it.
@@ -655,9 +669,14 @@ void cr16_html(const CrModels& m, const PaperPredictions& pred, const PaperPoint
       "</table>\n<p>Predictions at the paper's points against the twin's modal truth.</p>\n"
       "<table>" +
       t3h + "</table>\n<h2>CR16 — one pose (Table 4)</h2>\n<table>" + t4h + "</table>\n" +
-      render_svg(traces_plot("CR16 at 0/30/0/0/0/0°, 8 kg: residual acceleration", t4)) +
-      render_svg(sensitivity_plot("CR16 shapers (Table 4 pose): sensitivity", t5shapers[t4i],
-                                  preds[t4i].mode())) +
+      figure(traces_plot("CR16 at 0/30/0/0/0/0°, 8 kg: residual acceleration", t4),
+             "The CR16's residual acceleration at the Table 4 pose for every method: the "
+             "paper's three shapers from the quadratic model, the physics model's two-mode "
+             "shapers and its model commands, on a logarithmic axis.") +
+      figure(sensitivity_plot("CR16 shapers (Table 4 pose): sensitivity", t5shapers[t4i],
+                              preds[t4i].mode()),
+             "Residual vibration left by each Table 4 shaper against the ratio of the real to "
+             "the predicted first-mode frequency, at the predicted damping.") +
       "<h2>CR16 — the paper's ten poses (Table 5)</h2>\n<table>" + t5h + "</table>\n" + "<p>" +
       html_escape(fmt("Mean reduction: the paper's method on the twin %.1f %%", sum_ours / 30)) +
       html_escape(fmt(", the paper %.1f %%", sum_paper / 30)) +
@@ -763,7 +782,14 @@ void random_poses(const DemoArgs& args, const CrModels& m, const PaperPrediction
       fmt("%.2f %%", 100 * ev.median_frequency_error) + "):</p>\n<table>" + summary_table(ev) +
       "</table>\n<p>Physics model, shapers for its two lowest modes (median frequency error " +
       fmt("%.2f %%", 100 * evp.median_frequency_error) + "):</p>\n<table>" + summary_table(evp) +
-      "</table>\n" + render_svg(scatter) + render_svg(tradeoff);
+      "</table>\n" +
+      figure(scatter,
+             "Each model's first-mode frequency against the twin's modal truth, at the paper's "
+             "ten points and at the random targets: on the diagonal a prediction is exact.") +
+      figure(tradeoff,
+             "What each method costs against what it removes over the random moves: the median "
+             "delay it adds, and the median (upper dot) and P10 (lower dot) reduction of the "
+             "peak residual.");
 }
 
 // DIR/report.html and DIR/results.json.
@@ -779,6 +805,7 @@ void write_report(const DemoArgs& args, double wall, DemoOutput& out) {
       "<style>body{font-family:sans-serif;max-width:1060px;margin:1em auto;color:#222}"
       "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:2px "
       "8px;text-align:right}th{background:#eee}svg{display:block;margin:.5em 0}"
+      "figure{margin:1em 0}figcaption{font-size:.9em;color:#444;max-width:1000px}"
       "</style></head><body>\n<h1>settle demo: the paper's experiments on the digital twin</h1>"
       "\n<p>Residual = |a − a_rest| of the TCP accelerometer (" +
       fmt("%.0f ms", 1000 * MoveOptions{}.block_s) +

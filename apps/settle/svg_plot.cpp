@@ -83,23 +83,42 @@ std::string render_svg(const Plot& plot) {
     }
   }
   if (!std::isfinite(x0)) x0 = 0, x1 = 1, y0 = 0, y1 = 1;
+  if (plot.y_log) {
+    // Whole decades from the floor (y_min, else a thousandth of the largest value) up.
+    y1 = std::isfinite(plot.y_max) ? plot.y_max : std::max(y1, 1e-300);
+    const double floor = std::isfinite(plot.y_min) && plot.y_min > 0 ? plot.y_min : y1 * 1e-3;
+    y0 = std::pow(10.0, std::floor(std::log10(floor) + 1e-9));
+    y1 = std::pow(10.0, std::ceil(std::log10(y1) - 1e-9));
+    if (y1 <= y0) y1 = 10 * y0;
+  }
   if (std::isfinite(plot.x_min)) x0 = plot.x_min;
   if (std::isfinite(plot.x_max)) x1 = plot.x_max;
-  if (std::isfinite(plot.y_min)) y0 = plot.y_min;
-  if (std::isfinite(plot.y_max)) y1 = plot.y_max;
+  if (std::isfinite(plot.y_min) && !plot.y_log) y0 = plot.y_min;
+  if (std::isfinite(plot.y_max) && !plot.y_log) y1 = plot.y_max;
   if (plot.diagonal) x0 = y0 = std::min(x0, y0), x1 = y1 = std::max(x1, y1);
   if (x1 <= x0) x1 = x0 + 1;
   if (y1 <= y0) y1 = y0 + 1;
-  if (!std::isfinite(plot.y_min) || !std::isfinite(plot.y_max)) {
+  if (!plot.y_log && (!std::isfinite(plot.y_min) || !std::isfinite(plot.y_max))) {
     const double pad = 0.05 * (y1 - y0);
     if (!std::isfinite(plot.y_min)) y0 -= pad;
     if (!std::isfinite(plot.y_max)) y1 += pad;
   }
-  const double left = 64, right = 150, top = 28, bottom = 44;
-  const double w = plot.width_px, h = plot.height_px;
+  // The legend's column is as wide as its longest label (about 6.5 px per character at 11 px),
+  // and the plot as tall as the legend needs, so that neither is ever cut.
+  std::size_t longest = 0;
+  for (const auto& s : plot.series) longest = std::max(longest, s.label.size());
+  const double left = 64, top = 28, bottom = 44;
+  const double right = std::max(150.0, 40.0 + 6.5 * static_cast<double>(longest));
+  const double w = plot.width_px + std::max(0.0, right - 150.0);
+  const double h =
+      std::max<double>(plot.height_px, top + 24 + 16.0 * static_cast<double>(plot.series.size()));
   const double pw = w - left - right, ph = h - top - bottom;
+  // The y axis as drawn: log10 of the value on a logarithmic axis (values at or below the
+  // floor are drawn on it).
+  auto ty = [&](double y) { return plot.y_log ? std::log10(std::max(y, y0)) : y; };
+  const double ty0 = ty(y0), ty1 = ty(y1);
   auto px = [&](double x) { return left + (x - x0) / (x1 - x0) * pw; };
-  auto py = [&](double y) { return top + (1.0 - (y - y0) / (y1 - y0)) * ph; };
+  auto py = [&](double y) { return top + (1.0 - (ty(y) - ty0) / (ty1 - ty0)) * ph; };
 
   std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + num(w) + "\" height=\"" +
                     num(h) + "\" viewBox=\"0 0 " + num(w) + " " + num(h) +
@@ -115,11 +134,21 @@ std::string render_svg(const Plot& plot) {
     svg += "<text x=\"" + num(px(t)) + "\" y=\"" + num(top + ph + 14) +
            "\" text-anchor=\"middle\">" + tick_label(t, xs) + "</text>\n";
   }
-  for (double t = std::ceil(y0 / ys) * ys; t <= y1 + 1e-9 * ys; t += ys) {
+  auto y_tick = [&](double t, const std::string& label) {
     svg += "<line x1=\"" + num(left) + "\" y1=\"" + num(py(t)) + "\" x2=\"" + num(left + pw) +
            "\" y2=\"" + num(py(t)) + "\" stroke=\"#e5e5e5\"/>\n";
     svg += "<text x=\"" + num(left - 6) + "\" y=\"" + num(py(t) + 4) + "\" text-anchor=\"end\">" +
-           tick_label(t, ys) + "</text>\n";
+           label + "</text>\n";
+  };
+  if (plot.y_log) {
+    for (double e = std::round(ty0); e <= std::round(ty1); e += 1) {
+      char b[32];
+      std::snprintf(b, sizeof b, "%g", std::pow(10.0, e));
+      y_tick(std::pow(10.0, e), b);
+    }
+  } else {
+    for (double t = std::ceil(y0 / ys) * ys; t <= y1 + 1e-9 * ys; t += ys)
+      y_tick(t, tick_label(t, ys));
   }
   svg += "<rect x=\"" + num(left) + "\" y=\"" + num(top) + "\" width=\"" + num(pw) +
          "\" height=\"" + num(ph) + "\" fill=\"none\" stroke=\"#888\"/>\n";

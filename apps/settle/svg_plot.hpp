@@ -1,6 +1,7 @@
 #pragma once
-// Small self-contained SVG plots for the HTML report: line and scatter series on linear axes
-// with ticks, labels and a legend. No dependencies, so the report opens anywhere offline.
+// Small self-contained SVG plots for the HTML report: line and scatter series on linear or
+// logarithmic axes with ticks, labels and a legend. No dependencies, so the report opens
+// anywhere offline.
 
 #include <limits>
 #include <string>
@@ -26,6 +27,10 @@ struct Plot {
   int width_px = 640, height_px = 320;
   /// Draw the y = x diagonal (for predicted-vs-measured plots).
   bool diagonal = false;
+  /// Logarithmic y axis (decade ticks), for values that span decades such as a residual
+  /// decaying to the noise; values at or below y_min (or, when automatic, a thousandth of the
+  /// largest value) are drawn at the bottom.
+  bool y_log = false;
 };
 
 /// Renders the plot as an inline <svg> element.
