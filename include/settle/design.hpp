@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "settle/mode.hpp"
+#include "settle/range.hpp"
 #include "settle/shaper.hpp"
 
 namespace settle {
@@ -141,13 +142,6 @@ inline constexpr double kMaxShaperSamples = 1e7;
 /// preserved; the result is renormalised to ΣA = 1, so V(mode) = 0 stays exactly 0. Throws
 /// InvalidArgument when the shaper spans more than kMaxShaperSamples samples.
 Shaper discretize(const Shaper& shaper, const Mode& mode, double sample_rate_hz);
-
-/// A closed interval [low, high] of a quantity (frequency [Hz] or damping ratio).
-struct Range {
-  double low = 0.0;
-  double high = 0.0;
-  friend bool operator==(const Range&, const Range&) = default;
-};
 
 /// Everything `settle design` takes: the kind, the modes, and the options.
 struct DesignRequest {

@@ -25,8 +25,8 @@
 #include <string_view>
 #include <vector>
 
-#include "settle/design.hpp"
 #include "settle/mode.hpp"
+#include "settle/range.hpp"
 
 namespace settle {
 
