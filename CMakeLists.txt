@@ -66,7 +66,7 @@ add_library(settle_core
   src/design_ei.cpp
   src/design_si.cpp
   src/pose_model.cpp
-  src/trajectory.cpp
+  src/trajectory.cpp src/trajectory_plan.cpp src/trajectory_shape.cpp
   src/streaming.cpp
   src/identify.cpp src/identify_fit.cpp src/identify_signal.cpp
   src/servo.cpp
