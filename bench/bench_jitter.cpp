@@ -42,6 +42,23 @@ rio::SetpointPlan sway(const rio::JointArray& start, double rate_hz, double dura
   return plan;
 }
 
+// The limits every setpoint is checked against: the CR16's, motion_limits() of the cr16
+// description written out (robot_io links no robot descriptions). The sway stays far inside.
+settle::JointLimits cr16_motion_limits() {
+  constexpr double kDeg = std::numbers::pi / 180.0;
+  settle::JointLimits l;
+  for (double v : {120.0, 120.0, 180.0, 180.0, 180.0, 180.0}) {
+    l.velocity_rad_s.push_back(v * kDeg);
+    l.acceleration_rad_s2.push_back(v / 0.25 * kDeg);
+    l.jerk_rad_s3.push_back(v / 0.25 / 0.05 * kDeg);
+  }
+  for (double r : {360.0, 360.0, 160.0, 360.0, 360.0, 360.0}) {
+    l.position_min_rad.push_back(-r * kDeg);
+    l.position_max_rad.push_back(r * kDeg);
+  }
+  return l;
+}
+
 void print(const char* what, double rate_hz, const rio::JitterStats& j, bool realtime) {
   std::printf(
       "%-34s %6.0f Hz %8zu periods  p50 %7.3f ms  p99 %7.3f ms  max %7.3f ms  missed %zu  (%s)\n",
@@ -99,7 +116,7 @@ int main(int argc, char** argv) {
     }
   }
   rio::RunOptions options;
-  options.limits = settle::cr16_limits();
+  options.limits = cr16_motion_limits();
   options.settle_s = 0.0;
   options.realtime = realtime;
   options.feedback_timeout_s = 1.0;

@@ -8,13 +8,15 @@
 #include <vector>
 
 #include "settle/design.hpp"
+#include "settle/robot.hpp"
 #include "settle/trajectory.hpp"
 
 int main() {
   const double deg = std::numbers::pi / 180.0;
   const std::vector<double> from(6, 0.0);
   const std::vector<double> to{60 * deg, 20 * deg, -30 * deg, 0.0, 0.0, 0.0};
-  const settle::JointTrajectory move = settle::plan_move(from, to);
+  const settle::JointTrajectory move =
+      settle::plan_move(from, to, settle::motion_limits(settle::load_robot("cr16", 0.0)));
   const settle::Shaper zvd = settle::zvd(settle::Mode{8.0, 0.02}, 125.0);
   settle::ShapeOptions options;
   options.sample_rate_hz = 125.0;

@@ -8,7 +8,7 @@ import numpy as np
 import settle
 
 target = np.radians([60, 20, -30, 0, 0, 0])
-move = settle.plan_move(np.zeros(6), target)
+move = settle.plan_move(np.zeros(6), target, settle.Robot("cr16").motion_limits())
 zvd = settle.zvd(settle.Mode(8.0, 0.02), 125.0)
 r = settle.shape(move, zvd, sample_rate_hz=125.0)
 q = r.trajectory.positions_rad  # (samples, joints)

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "settle/design.hpp"
+#include "settle/robot.hpp"
 #include "settle/streaming.hpp"
 #include "settle/trajectory.hpp"
 
@@ -14,7 +15,8 @@ int main() {
   const double deg = std::numbers::pi / 180.0, rate = 500.0;
   const std::vector<double> from(6, 0.0);
   const std::vector<double> to{45 * deg, -10 * deg, 30 * deg, 0.0, 20 * deg, 0.0};
-  const settle::JointTrajectory grid = settle::resample(settle::plan_move(from, to), rate);
+  const settle::JointLimits limits = settle::motion_limits(settle::load_robot("cr16", 0.0));
+  const settle::JointTrajectory grid = settle::resample(settle::plan_move(from, to, limits), rate);
   const settle::Shaper ei = settle::ei(settle::Mode{9.5, 0.02}, 0.05, rate);
   const settle::JointTrajectory offline = settle::shape(grid, ei).trajectory;
 

@@ -8,7 +8,8 @@ import settle
 
 rate = 500.0
 target = np.radians([45, -10, 30, 0, 20, 0])
-grid = settle.resample(settle.plan_move(np.zeros(6), target), rate)
+limits = settle.Robot("cr16").motion_limits()
+grid = settle.resample(settle.plan_move(np.zeros(6), target, limits), rate)
 ei = settle.ei(settle.Mode(9.5, 0.02), 0.05, rate)
 offline = settle.shape(grid, ei).trajectory.positions_rad
 

@@ -203,21 +203,20 @@ void bind_trajectory(py::module_& m) {
       .def_property_readonly("position_max_rad",
                              [](const JointLimits& l) { return to_array(l.position_max_rad); })
       .def("__repr__", &JointLimits::to_string);
-  m.def("cr16_limits", &cr16_limits, "The CR16's speed limits with settle's acceleration and jerk");
 
   m.def(
       "plan_move",
-      [](const Array& from, const Array& to, std::optional<JointLimits> limits,
+      [](const Array& from, const Array& to, const JointLimits& limits,
          const std::string& profile) {
         const auto a = to_vector(from, "from_rad");
         const auto b = to_vector(to, "to_rad");
-        const JointLimits l = limits.value_or(cr16_limits());
         const Profile p = parse_profile(profile);
         py::gil_scoped_release release;
-        return plan_move(a, b, l, p);
+        return plan_move(a, b, limits, p);
       },
-      py::arg("from_rad"), py::arg("to_rad"), py::arg("limits") = py::none(),
-      py::arg("profile") = "scurve", "A rest-to-rest move (trapezoid or scurve profile)");
+      py::arg("from_rad"), py::arg("to_rad"), py::arg("limits"), py::arg("profile") = "scurve",
+      "A rest-to-rest move (trapezoid or scurve profile) under the limits (a robot's: "
+      "Robot.motion_limits())");
   py::class_<PlannedPath>(m, "PlannedPath")
       .def_readonly("trajectory", &PlannedPath::trajectory)
       .def_property_readonly("departure_times_s",
@@ -226,12 +225,12 @@ void bind_trajectory(py::module_& m) {
                              [](const PlannedPath& p) { return to_array(p.arrival_times_s); });
   m.def(
       "plan_path",
-      [](const Array& waypoints, std::optional<JointLimits> limits, const std::string& profile,
+      [](const Array& waypoints, const JointLimits& limits, const std::string& profile,
          double dwell_s, std::optional<Array> dwells_s, double start_time_s,
          std::optional<std::vector<std::string>> names) {
         PathRequest r;
         r.waypoints_rad = array_to_rows(waypoints, "waypoints_rad");
-        if (limits) r.limits = *limits;
+        r.limits = limits;
         r.profile = parse_profile(profile);
         r.dwell_s = dwell_s;
         if (dwells_s) r.dwells_s = to_vector(*dwells_s, "dwells_s");
@@ -240,7 +239,7 @@ void bind_trajectory(py::module_& m) {
         py::gil_scoped_release release;
         return plan_path(r);
       },
-      py::arg("waypoints_rad"), py::arg("limits") = py::none(), py::arg("profile") = "scurve",
+      py::arg("waypoints_rad"), py::arg("limits"), py::arg("profile") = "scurve",
       py::arg("dwell_s") = 0.0, py::arg("dwells_s") = py::none(), py::arg("start_time_s") = 0.0,
       py::arg("joint_names") = py::none(),
       "A path through (waypoints, joints) waypoints [rad], stopping at each");

@@ -911,4 +911,20 @@ Robot load_robot(std::string_view name_or_path, double payload_kg) {
   return Robot(std::move(d), p);
 }
 
+JointLimits motion_limits(const Robot& robot, double speed_fraction) {
+  if (!(std::isfinite(speed_fraction) && speed_fraction > 0.0 && speed_fraction <= 1.0)) {
+    throw InvalidArgument("speed fraction " + format_number(speed_fraction) + " must be in (0, 1]");
+  }
+  JointLimits l;
+  for (const JointLimit& j : robot.limits()) {
+    const double v = speed_fraction * j.max_speed_rad_s;
+    l.velocity_rad_s.push_back(v);
+    l.acceleration_rad_s2.push_back(v / 0.25);
+    l.jerk_rad_s3.push_back(v / 0.25 / 0.05);
+    l.position_min_rad.push_back(j.lower_rad);
+    l.position_max_rad.push_back(j.upper_rad);
+  }
+  return l;
+}
+
 }  // namespace settle

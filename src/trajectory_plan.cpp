@@ -143,22 +143,6 @@ std::string JointLimits::to_string() const {
          list(jerk_rad_s3) + ", " + list(position_min_rad) + ", " + list(position_max_rad) + "}";
 }
 
-JointLimits cr16_limits() {
-  JointLimits l;
-  const double speed_deg_s[6] = {120, 120, 180, 180, 180, 180};
-  for (double v : speed_deg_s) {
-    l.velocity_rad_s.push_back(v * kDeg);
-    l.acceleration_rad_s2.push_back(v / 0.25 * kDeg);
-    l.jerk_rad_s3.push_back(v / 0.25 / 0.05 * kDeg);
-  }
-  const double range_deg[6] = {360, 360, 160, 360, 360, 360};
-  for (double r : range_deg) {
-    l.position_min_rad.push_back(-r * kDeg);
-    l.position_max_rad.push_back(r * kDeg);
-  }
-  return l;
-}
-
 std::string_view to_string(Profile profile) {
   return profile == Profile::trapezoid ? "trapezoid" : "scurve";
 }

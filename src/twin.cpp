@@ -762,22 +762,6 @@ void sample_command(const JointCommand& c, double t, std::vector<double>& out) {
 
 }  // namespace
 
-JointLimits motion_limits(const Robot& robot, double speed_fraction) {
-  if (!(std::isfinite(speed_fraction) && speed_fraction > 0.0 && speed_fraction <= 1.0)) {
-    throw InvalidArgument("speed fraction " + format_number(speed_fraction) + " must be in (0, 1]");
-  }
-  JointLimits l;
-  for (const JointLimit& j : robot.limits()) {
-    const double v = speed_fraction * j.max_speed_rad_s;
-    l.velocity_rad_s.push_back(v);
-    l.acceleration_rad_s2.push_back(v / 0.25);
-    l.jerk_rad_s3.push_back(v / 0.25 / 0.05);
-    l.position_min_rad.push_back(j.lower_rad);
-    l.position_max_rad.push_back(j.upper_rad);
-  }
-  return l;
-}
-
 JointLimits torque_feasible_limits(const Robot& robot, std::span<const double> from_rad,
                                    std::span<const double> to_rad, const JointLimits& limits,
                                    Profile profile, double torque_fraction) {

@@ -39,6 +39,20 @@ expect_in "$tmp/err" "'x' is not a finite number" "number message"
 expect_code 2 "unknown profile" -- trajectory --from-deg 0 --to-deg 1 --profile bang
 expect_code 2 "two joints need limits" -- trajectory --from-deg 0,0 --to-deg 1,1
 expect_in "$tmp/err" "give --max-velocity-deg-s" "limits message"
+# --robot: the plan keeps that robot's motion limits. The rig (one joint, 360 deg/s, +-180 deg)
+# plans what its limits given explicitly plan, and refuses poses of six joints.
+expect_code 0 "trajectory --robot rig" -- trajectory --robot rig --from-deg 0 --to-deg 90 -o "$tmp/rig.csv"
+expect_code 0 "the rig's limits given" -- trajectory --from-deg 0 --to-deg 90 --max-velocity-deg-s 360 \
+  --max-acceleration-deg-s2 1440 --max-jerk-deg-s3 28800 -o "$tmp/rig_given.csv"
+$py - "$tmp/rig.csv" "$tmp/rig_given.csv" <<'PY' || { echo "FAIL: --robot rig plans with the rig's motion limits"; fail=1; }
+import sys
+a, b = ([[float(x) for x in line.split(",")] for line in open(f).read().split()[1:]] for f in sys.argv[1:])
+assert len(a) == len(b) and all(abs(x - y) <= 1e-12 for ra, rb in zip(a, b) for x, y in zip(ra, rb))
+PY
+expect_code 2 "trajectory --robot rig with six joints" -- trajectory --robot rig --from-deg 0,0,0,0,0,0 --to-deg 1,0,0,0,0,0
+expect_in "$tmp/err" "the poses have 6 joints; --robot rig has 1" "robot joint count message"
+expect_code 2 "rig's limits" -- trajectory --robot rig --from-deg 0 --to-deg 200
+expect_in "$tmp/err" "joint 1 of waypoint 1 is 200°; its limits are [-180, 180]°" "the rig's position limit"
 expect_code 2 "bad rate" -- trajectory --from-deg 0,0,0,0,0,0 --to-deg 1,0,0,0,0,0 --sample-rate-hz 0
 expect_code 2 "bad format" -- trajectory --from-deg 0,0,0,0,0,0 --to-deg 1,0,0,0,0,0 --format xml
 

@@ -281,25 +281,3 @@ TEST(Evaluation, ValuesPrintAsCode) {
 }
 
 }  // namespace settle
-
-namespace settle {
-
-TEST(Evaluation, MotionLimitsFollowTheRobotsSpeeds) {
-  const Robot robot = load_robot("cr16", 0.0);
-  const JointLimits full = motion_limits(robot);
-  const JointLimits half = motion_limits(robot, 0.5);
-  ASSERT_EQ(full.velocity_rad_s.size(), robot.motor_count());
-  for (std::size_t j = 0; j < robot.motor_count(); ++j) {
-    const JointLimit& l = robot.limits()[j];
-    EXPECT_EQ(full.velocity_rad_s[j], l.max_speed_rad_s);
-    EXPECT_DOUBLE_EQ(full.acceleration_rad_s2[j], l.max_speed_rad_s / 0.25);
-    EXPECT_DOUBLE_EQ(full.jerk_rad_s3[j], l.max_speed_rad_s / 0.25 / 0.05);
-    EXPECT_EQ(full.position_min_rad[j], l.lower_rad);
-    EXPECT_EQ(full.position_max_rad[j], l.upper_rad);
-    EXPECT_DOUBLE_EQ(half.velocity_rad_s[j], 0.5 * l.max_speed_rad_s);
-  }
-  EXPECT_THROW(motion_limits(robot, 0.0), InvalidArgument);
-  EXPECT_THROW(motion_limits(robot, 1.5), InvalidArgument);
-}
-
-}  // namespace settle

@@ -583,3 +583,44 @@ TEST(RobotModes, PayloadMassEntersTheModel) {
   EXPECT_EQ((ElasticMode{2, 0.01, {}, {}}.to_mode()), (Mode{2, 0.01}));
   EXPECT_THROW((void)(ElasticMode{2, 1.5, {}, {}}.to_mode()), InvalidArgument);
 }
+
+// ---- planning limits ------------------------------------------------------------------------
+
+TEST(Robot, MotionLimitsFollowTheMotorsSpeeds) {
+  const Robot robot = load_robot("cr16", 0.0);
+  const JointLimits full = motion_limits(robot);
+  const JointLimits half = motion_limits(robot, 0.5);
+  ASSERT_EQ(full.velocity_rad_s.size(), robot.motor_count());
+  for (std::size_t j = 0; j < robot.motor_count(); ++j) {
+    const JointLimit& l = robot.limits()[j];
+    EXPECT_EQ(full.velocity_rad_s[j], l.max_speed_rad_s);
+    EXPECT_DOUBLE_EQ(full.acceleration_rad_s2[j], l.max_speed_rad_s / 0.25);
+    EXPECT_DOUBLE_EQ(full.jerk_rad_s3[j], l.max_speed_rad_s / 0.25 / 0.05);
+    EXPECT_EQ(full.position_min_rad[j], l.lower_rad);
+    EXPECT_EQ(full.position_max_rad[j], l.upper_rad);
+    EXPECT_DOUBLE_EQ(half.velocity_rad_s[j], 0.5 * l.max_speed_rad_s);
+  }
+  EXPECT_THROW(motion_limits(robot, 0.0), InvalidArgument);
+  EXPECT_THROW(motion_limits(robot, 1.5), InvalidArgument);
+}
+
+// The cr16 description gives the CR16 data sheet's speeds and ranges with settle's acceleration
+// and jerk (robot.hpp), which the tests of the core plan with as test::six_joint_limits().
+TEST(Robot, Cr16MotionLimits) {
+  const JointLimits l = motion_limits(load_robot("cr16", 0.0));
+  EXPECT_NEAR(l.velocity_rad_s[1] / kDeg, 120.0, 1e-12);
+  EXPECT_NEAR(l.velocity_rad_s[2] / kDeg, 180.0, 1e-12);
+  EXPECT_NEAR(l.acceleration_rad_s2[0] / kDeg, 480.0, 1e-12);
+  EXPECT_NEAR(l.jerk_rad_s3[5] / kDeg, 14400.0, 1e-9);
+  EXPECT_NEAR(l.position_max_rad[2] / kDeg, 160.0, 1e-12);
+  EXPECT_NO_THROW(l.validate(6));
+  EXPECT_THROW(l.validate(5), InvalidArgument);
+  const JointLimits written_out = test::six_joint_limits();
+  for (std::size_t j = 0; j < 6; ++j) {
+    EXPECT_DOUBLE_EQ(l.velocity_rad_s[j], written_out.velocity_rad_s[j]);
+    EXPECT_DOUBLE_EQ(l.acceleration_rad_s2[j], written_out.acceleration_rad_s2[j]);
+    EXPECT_DOUBLE_EQ(l.jerk_rad_s3[j], written_out.jerk_rad_s3[j]);
+    EXPECT_DOUBLE_EQ(l.position_min_rad[j], written_out.position_min_rad[j]);
+    EXPECT_DOUBLE_EQ(l.position_max_rad[j], written_out.position_max_rad[j]);
+  }
+}

@@ -227,16 +227,11 @@ TEST(UrConfig, PicksRatesAndRegisters) {
 
 namespace {
 
-settle::JointLimits limits() {
-  settle::JointLimits l = settle::cr16_limits();
-  return l;
-}
-
 settle::JointTrajectory move(double to_deg, double rate = 125.0) {
   const std::vector<double> a{0, 0, deg(90), 0, deg(90), 0};
   std::vector<double> b = a;
   b[1] += deg(to_deg);
-  return settle::resample(settle::plan_move(a, b, limits()), rate);
+  return settle::resample(settle::plan_move(a, b, settle::test::six_joint_limits()), rate);
 }
 
 }  // namespace
@@ -259,12 +254,12 @@ TEST(Setpoints, UsesOnGridSamplesAndResamplesOthers) {
 TEST(Setpoints, ChecksLimitsBeforeAnythingIsSent) {
   const rio::SetpointPlan p = rio::plan_setpoints(move(20.0), 125.0, "move.csv");
   const rio::JointArray start = p.q_rad.front();
-  EXPECT_NO_THROW(rio::check_setpoints(p, limits(), start, "move.csv"));
+  EXPECT_NO_THROW(rio::check_setpoints(p, settle::test::six_joint_limits(), start, "move.csv"));
   // Position: a joint beyond its range.
   rio::SetpointPlan out = p;
   for (auto& q : out.q_rad) q[2] = deg(200);  // J3 is limited to +-160 deg
   try {
-    rio::check_setpoints(out, limits(), out.q_rad.front(), "move.csv");
+    rio::check_setpoints(out, settle::test::six_joint_limits(), out.q_rad.front(), "move.csv");
     ADD_FAILURE();
   } catch (const settle::InvalidData& e) {
     const std::string m = e.what();
@@ -276,12 +271,13 @@ TEST(Setpoints, ChecksLimitsBeforeAnythingIsSent) {
   // Speed: the same move twice as fast.
   rio::SetpointPlan fast = p;
   fast.period_s /= 2;
-  EXPECT_THROW(rio::check_setpoints(fast, limits(), start, "fast"), settle::InvalidData);
+  EXPECT_THROW(rio::check_setpoints(fast, settle::test::six_joint_limits(), start, "fast"),
+               settle::InvalidData);
   // Acceleration: a 1 mrad step in the middle.
   rio::SetpointPlan step = p;
   step.q_rad[step.q_rad.size() / 2][0] += 1e-3;
   try {
-    rio::check_setpoints(step, limits(), start, "step");
+    rio::check_setpoints(step, settle::test::six_joint_limits(), start, "step");
     ADD_FAILURE();
   } catch (const settle::InvalidData& e) {
     EXPECT_NE(std::string(e.what()).find("acceleration limit"), std::string::npos);

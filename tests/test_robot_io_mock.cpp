@@ -12,6 +12,7 @@
 
 #include "settle/error.hpp"
 #include "settle/robot_io.hpp"
+#include "test_support.hpp"
 
 namespace rio = settle::robot_io;
 
@@ -77,13 +78,13 @@ struct Bench {
   rio::SetpointPlan plan(double delta_deg) const {
     std::vector<double> a(start.begin(), start.end()), b = a;
     b[1] += deg(delta_deg);
-    const settle::JointTrajectory t =
-        settle::resample(settle::plan_move(a, b, settle::cr16_limits()), driver->command_rate_hz());
+    const settle::JointTrajectory t = settle::resample(
+        settle::plan_move(a, b, settle::test::six_joint_limits()), driver->command_rate_hz());
     return rio::plan_setpoints(t, driver->command_rate_hz(), "move");
   }
   static rio::RunOptions options() {
     rio::RunOptions o;
-    o.limits = settle::cr16_limits();
+    o.limits = settle::test::six_joint_limits();
     o.settle_s = 0.1;
     o.realtime = false;
     return o;

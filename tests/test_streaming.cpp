@@ -25,7 +25,7 @@ namespace {
 constexpr double kDeg = std::numbers::pi / 180.0;
 
 JointLimits limits_for(std::size_t joints) {
-  const JointLimits cr16 = cr16_limits();
+  const JointLimits cr16 = test::six_joint_limits();
   JointLimits l;
   for (std::size_t j = 0; j < joints; ++j) {
     l.velocity_rad_s.push_back(cr16.velocity_rad_s[j % 6]);
@@ -179,6 +179,7 @@ TEST(Streaming, SwitchingAtStopsNeverJumps) {
     const std::vector<Shaper> shapers{random_grid_shaper(rng, rate), random_grid_shaper(rng, rate),
                                       random_grid_shaper(rng, rate)};
     PathRequest req;
+    req.limits = test::six_joint_limits();
     for (int w = 0; w < 4; ++w) {
       std::vector<double> q(6);
       for (double& x : q) x = pos(rng) * kDeg;

@@ -304,7 +304,7 @@ TEST(Plan, RandomMovesRespectLimitsAndStayOnTheLine) {
   std::mt19937_64 rng(test::seed());
   std::uniform_real_distribution<double> pos(-150.0, 150.0);
   std::bernoulli_distribution still(0.15);
-  const JointLimits lim = cr16_limits();
+  const JointLimits lim = test::six_joint_limits();
   for (int rep = 0; rep < 40; ++rep) {
     std::vector<double> from(6), to(6);
     for (std::size_t j = 0; j < 6; ++j) {
@@ -350,6 +350,7 @@ TEST(Plan, RandomMovesRespectLimitsAndStayOnTheLine) {
 
 TEST(Plan, PathStopsAtEveryWaypoint) {
   PathRequest r;
+  r.limits = test::six_joint_limits();
   r.waypoints_rad = {
       {0, 0, 0, 0, 0, 0}, {0.3, -0.2, 0.5, 0, 0, 0.1}, {0.1, 0.1, 0.1, 0.1, 0.1, 0.1}};
   r.dwell_s = 0.3;
@@ -408,6 +409,7 @@ TEST(Plan, RejectsBadInput) {
   auto request = [] {
     PathRequest r;
     r.waypoints_rad = {{0, 0, 0, 0, 0, 0}, {0.1, 0.1, 0.1, 0.1, 0.1, 0.1}};
+    r.limits = test::six_joint_limits();
     return r;
   };
   EXPECT_NO_THROW(plan_path(request()));
@@ -452,8 +454,9 @@ TEST(Plan, RejectsBadInput) {
   r.start_time_s = NAN;
   EXPECT_THROW(plan_path(r), InvalidArgument);
   EXPECT_THROW(parse_profile("bang"), InvalidArgument);
-  EXPECT_THROW(plan_move(std::vector<double>(6, 0.0), std::vector<double>(5, 0.0)),
-               InvalidArgument);
+  EXPECT_THROW(
+      plan_move(std::vector<double>(6, 0.0), std::vector<double>(5, 0.0), test::six_joint_limits()),
+      InvalidArgument);
   EXPECT_EQ(parse_profile(to_string(Profile::trapezoid)), Profile::trapezoid);
 }
 
@@ -480,17 +483,6 @@ TEST(Trajectory, ToStringReproducesTheValue) {
   const PlannedPath p = plan_path(r);
   EXPECT_EQ(p.to_string().rfind("PlannedPath{make_trajectory(", 0), 0u);
   EXPECT_NE(shape(t, zv(Mode{2.0, 0.0})).to_string().find("MotionPeaks{"), std::string::npos);
-}
-
-TEST(Plan, Cr16Defaults) {
-  const JointLimits l = cr16_limits();
-  EXPECT_NEAR(l.velocity_rad_s[1] / kDeg, 120.0, 1e-12);
-  EXPECT_NEAR(l.velocity_rad_s[2] / kDeg, 180.0, 1e-12);
-  EXPECT_NEAR(l.acceleration_rad_s2[0] / kDeg, 480.0, 1e-12);
-  EXPECT_NEAR(l.jerk_rad_s3[5] / kDeg, 14400.0, 1e-9);
-  EXPECT_NEAR(l.position_max_rad[2] / kDeg, 160.0, 1e-12);
-  EXPECT_NO_THROW(l.validate(6));
-  EXPECT_THROW(l.validate(5), InvalidArgument);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -574,7 +566,7 @@ TEST(Shape, PositiveShapersStayWithinTheUnshapedPeaks) {
       to[j] = pos(rng) * kDeg;
     }
     const Profile profile = rep % 2 ? Profile::trapezoid : Profile::scurve;
-    const JointTrajectory tr = plan_move(from, to, cr16_limits(), profile);
+    const JointTrajectory tr = plan_move(from, to, test::six_joint_limits(), profile);
     DesignRequest d;
     d.kind = std::array{ShaperKind::zv, ShaperKind::zvd, ShaperKind::mzv, ShaperKind::ei,
                         ShaperKind::ei2}[static_cast<std::size_t>(rep) % 5];
@@ -679,6 +671,7 @@ TEST(ShapePlant, ResidualAtAndOffTheDesignMode) {
                                  " " + std::string(to_string(profile));
         PathRequest req;
         req.waypoints_rad = {from, to};
+        req.limits = test::six_joint_limits();
         req.profile = profile;
         const PlannedPath path = plan_path(req);
         const JointTrajectory unshaped = resample(path.trajectory, rate);
@@ -754,6 +747,7 @@ TEST(ShapeSegments, SwitchingNeverJumpsAndEndsExactly) {
     const std::size_t stops = 3 + static_cast<std::size_t>(rep % 3);
     std::vector<Shaper> shapers;
     PathRequest req;
+    req.limits = test::six_joint_limits();
     for (std::size_t w = 0; w < stops; ++w) {
       std::vector<double> q(6);
       for (double& x : q) x = pos(rng) * kDeg;

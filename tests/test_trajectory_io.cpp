@@ -7,6 +7,7 @@
 #include "settle/error.hpp"
 #include "settle/trajectory.hpp"
 #include "settle/trajectory_io.hpp"
+#include "test_support.hpp"
 
 using namespace settle;
 
@@ -23,7 +24,7 @@ std::string error_of(const std::string& text) {
 
 JointTrajectory six_joint_move(double rate) {
   const std::vector<double> from(6, 0.0), to{0.5, -0.2, 0.3, 0.0, 0.1, 1.0};
-  return resample(plan_move(from, to), rate);
+  return resample(plan_move(from, to, test::six_joint_limits()), rate);
 }
 
 }  // namespace

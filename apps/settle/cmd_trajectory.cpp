@@ -8,6 +8,7 @@
 #include "cli.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/robot.hpp"
 #include "trajectory_output.hpp"
 
 namespace settle::cli {
@@ -23,6 +24,7 @@ struct TrajectoryArgs {
   std::vector<std::string> via_deg;
   double dwell_s = 0.5;
   std::string profile = "scurve";
+  std::string robot = "cr16";
   std::string max_velocity_deg_s, max_acceleration_deg_s2, max_jerk_deg_s3;
   std::string joint_names;
   double sample_rate_hz = 1000.0;
@@ -80,9 +82,10 @@ void register_trajectory(CLI::App& app) {
       "Plan a rest-to-rest joint move (or a path with stops) and write it at a command rate.\n"
       "All joints follow one profile, a straight line in joint space, as fast as the per-joint\n"
       "limits allow. Multi-point form: repeat --via-deg for each intermediate stop, in order;\n"
-      "the path rests --dwell-s at every one. Defaults are the Dobot CR16's (6 joints): speed\n"
-      "120 deg/s (J1, J2) and 180 deg/s (J3-J6), full speed in 0.25 s, full acceleration in\n"
-      "0.05 s, positions within +-360 deg (J3 +-160 deg).\n"
+      "the path rests --dwell-s at every one. The limits are the --robot's: each motor's speed\n"
+      "(cr16, the default, 6 joints: 120 deg/s J1, J2 and 180 deg/s J3-J6), full speed in\n"
+      "0.25 s, full acceleration in 0.05 s, positions within its joint ranges (cr16: +-360 deg,\n"
+      "J3 +-160 deg); --max-velocity-deg-s and the like replace them.\n"
       "Example: settle trajectory --from-deg 0,0,0,0,0,0 --via-deg 30,10,0,0,0,0 --to-deg "
       "60,20,-30,0,0,0 -o path.csv");
   cmd->add_option("--from-deg", a->from_deg, "Start pose J1,J2,…,JN [deg]")->required();
@@ -97,6 +100,10 @@ void register_trajectory(CLI::App& app) {
   cmd->add_option("--dwell-s", a->dwell_s, "Rest at each intermediate stop [s]")
       ->capture_default_str();
   cmd->add_option("--profile", a->profile, "Velocity profile: trapezoid or scurve (jerk-limited)")
+      ->capture_default_str();
+  cmd->add_option("--robot", a->robot,
+                  "Robot description (name or JSON path) whose motion limits the plan keeps; "
+                  "poses of another joint count need --max-velocity-deg-s and the like")
       ->capture_default_str();
   cmd->add_option("--max-velocity-deg-s", a->max_velocity_deg_s,
                   "Speed limit [deg/s]: one value, or one per joint");
@@ -162,13 +169,18 @@ void register_trajectory(CLI::App& app) {
         throw InvalidArgument("settle trajectory needs --to-deg (or --program)");
       r.waypoints_rad.push_back(parse_degrees(a->to_deg, "--to-deg"));
     }
-    if (n == 6) {
-      r.limits = cr16_limits();
+    const Robot robot = load_robot(a->robot, 0.0);
+    if (n == robot.motor_count()) {
+      r.limits = motion_limits(robot);
     } else {
-      r.limits = {};
+      if (cmd->count("--robot") > 0) {
+        throw InvalidArgument("the poses have " + std::to_string(n) + " joints; --robot " +
+                              a->robot + " has " + std::to_string(robot.motor_count()));
+      }
       if (a->max_velocity_deg_s.empty() || a->max_acceleration_deg_s2.empty() ||
           (r.profile == Profile::scurve && a->max_jerk_deg_s3.empty())) {
-        throw InvalidArgument("the default limits are the CR16's six joints; for " +
+        throw InvalidArgument("the default limits are robot " + a->robot + "'s " +
+                              std::to_string(robot.motor_count()) + " joints; for " +
                               std::to_string(n) +
                               " joints give --max-velocity-deg-s, --max-acceleration-deg-s2" +
                               (r.profile == Profile::scurve ? " and --max-jerk-deg-s3" : ""));

@@ -129,8 +129,8 @@ struct CalibrationOptions {
   /// a whole number of chunks of this plan.
   std::optional<CalibrationPartial> resume;
   /// Fraction of each motor's maximum speed the moves use, in (0, 1]. The acceleration
-  /// reaches that speed in 0.25 s and the jerk that acceleration in 0.05 s (cr16_limits()'s
-  /// ratios), which excites the first mode at every stop.
+  /// reaches that speed in 0.25 s and the jerk that acceleration in 0.05 s (motion_limits()),
+  /// which excites the first mode at every stop.
   double speed_fraction = 0.5;
   /// Amplitude of the excitation stroke [deg], in [0, 30]. Every pose is approached from a
   /// pre-pose offset by this on axes 1, 2 and 3 (signs +, −, + on even stops and the opposite

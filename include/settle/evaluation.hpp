@@ -73,8 +73,8 @@ struct MoveOptions {
   double settle_fraction = 0.1;
   /// Velocity profile of the planned move.
   Profile profile = Profile::scurve;
-  /// Planning limits; empty vectors: from the robot (max speed, full speed in 0.25 s, full
-  /// acceleration in 0.05 s: the rule of cr16_limits()).
+  /// Planning limits; empty vectors: the robot's, motion_limits() (max speed, full speed in
+  /// 0.25 s, full acceleration in 0.05 s).
   JointLimits limits{{}, {}, {}, {}, {}};
   /// Seed of the accelerometer noise.
   std::uint64_t seed = 1;

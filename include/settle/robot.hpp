@@ -10,6 +10,8 @@
 /// configuration* (size dof()) is one angle per hinge of the MJCF model, on the link side;
 /// it differs from the pose by the elastic deflection, and the rig's ruler has hinges that no
 /// motor drives (their spring pulls them back to 0).
+///
+/// motion_limits() turns a description's motor speeds and ranges into planning limits.
 
 #include <array>
 #include <cstddef>
@@ -23,6 +25,7 @@
 #include <Eigen/Dense>
 
 #include "settle/mode.hpp"
+#include "settle/trajectory.hpp"
 
 struct mjModel_;
 
@@ -405,5 +408,16 @@ class Robot {
 
 /// Convenience: read_robot_description(name_or_path) with default_payload(payload_kg).
 Robot load_robot(std::string_view name_or_path, double payload_kg);
+
+/// Planning limits for moves of `robot`: each motor's maximum speed times `speed_fraction`,
+/// reached in 0.25 s, that acceleration in 0.05 s, and the motor's position limits. The
+/// acceleration and jerk are settle's choice, not a vendor's: the 0.05 s jerk phase leaves the
+/// S-curve's own spectral null at 20 Hz, above the 7–13 Hz first modes of a loaded CR16-class
+/// arm, so the profile alone does not hide the vibration a shaper has to remove. For cr16 at
+/// fraction 1 (speeds from Dobot's CR16 data sheet): 120 °/s for J1/J2 and 180 °/s for J3–J6,
+/// 480 and 720 °/s², 9600 and 14400 °/s³, positions ±360° except J3 ±160°. The limits of
+/// settle trajectory, of the evaluation's moves (fraction 1), the calibration's and the demo's.
+/// Throws InvalidArgument unless speed_fraction is in (0, 1].
+JointLimits motion_limits(const Robot& robot, double speed_fraction = 1.0);
 
 }  // namespace settle

@@ -168,14 +168,6 @@ struct JointLimits {
   friend bool operator==(const JointLimits&, const JointLimits&) = default;
 };
 
-/// Defaults for the Dobot CR16 (Dobot's CR16 data sheet): speed 120 °/s for J1/J2 and 180 °/s for
-/// J3–J6 (Dobot's data sheet); positions ±360° except J3 ±160°. The acceleration and jerk limits
-/// are settle's choice, not Dobot's: full speed in 0.25 s (480 °/s² for J1/J2, 720 °/s² for J3–J6)
-/// and full acceleration in 0.05 s (9600 and 14400 °/s³). A 0.05 s jerk phase leaves the S-curve's
-/// own spectral null at 20 Hz, above the 7–13 Hz first modes of a loaded CR16-class arm, so it does
-/// not hide the vibration a shaper has to remove.
-JointLimits cr16_limits();
-
 /// The shape of a point-to-point velocity profile.
 enum class Profile {
   /// Bang-coast-bang acceleration: velocity and acceleration limited, acceleration steps.
@@ -194,8 +186,9 @@ struct PathRequest {
   /// Waypoints [rad], W ≥ 2, each with N entries: the path starts at the first, stops at
   /// every intermediate one for dwell_s, and ends at the last.
   std::vector<std::vector<double>> waypoints_rad;
-  /// Per-joint limits (N entries each).
-  JointLimits limits = cr16_limits();
+  /// Per-joint limits (N entries each); a robot's are motion_limits() of its description
+  /// (robot.hpp).
+  JointLimits limits;
   /// Velocity profile of every move.
   Profile profile = Profile::scurve;
   /// Time spent at rest at each intermediate waypoint [s], finite, ≥ 0.
@@ -239,8 +232,7 @@ PlannedPath plan_path(const PathRequest& request);
 /// One rest-to-rest move from `from_rad` to `to_rad` (N entries each) under `limits`: the
 /// trajectory of plan_path() with two waypoints.
 JointTrajectory plan_move(std::span<const double> from_rad, std::span<const double> to_rad,
-                          const JointLimits& limits = cr16_limits(),
-                          Profile profile = Profile::scurve);
+                          const JointLimits& limits, Profile profile = Profile::scurve);
 
 /// Options of offline shaping.
 struct ShapeOptions {

@@ -217,12 +217,6 @@ SimulationLog simulate(const Robot& robot, const TwinConfig& config,
                        const JointTrajectory& trajectory, double settle_s,
                        std::string_view source = "trajectory");
 
-/// Planning limits for moves of `robot`: each motor's maximum speed times `speed_fraction`,
-/// reached in 0.25 s, that acceleration in 0.05 s (cr16_limits()'s ratios), and the motor's
-/// position limits. The rule of the evaluation's moves (fraction 1), the calibration's and the
-/// demo's. Throws InvalidArgument unless speed_fraction is in (0, 1].
-JointLimits motion_limits(const Robot& robot, double speed_fraction = 1.0);
-
 /// `limits` slowed, when it must be, so that the move from `from_rad` to `to_rad` planned with
 /// them (plan_move with `profile`) needs at most `torque_fraction` of each motor's peak torque
 /// (DriveEffects::motor_peak_torque_nm): velocity ÷ k, acceleration ÷ k², jerk ÷ k³ stretch the

@@ -4,10 +4,14 @@ import pytest
 import settle
 
 
+def cr16_limits():
+    return settle.Robot("cr16").motion_limits()
+
+
 def planned(rng, joints=6):
     start = rng.uniform(-0.5, 0.5, size=joints)
     target = start + rng.uniform(-1.0, 1.0, size=joints)
-    return start, target, settle.plan_move(start, target, settle.cr16_limits())
+    return start, target, settle.plan_move(start, target, cr16_limits())
 
 
 def test_a_planned_move_as_arrays(rng):
@@ -18,7 +22,7 @@ def test_a_planned_move_as_arrays(rng):
     np.testing.assert_allclose(q[-1], target, rtol=0, atol=1e-12)
     assert move.velocities_rad_s.shape == q.shape
     peaks = settle.peaks(move)
-    assert np.all(peaks.velocity_rad_s <= settle.cr16_limits().velocity_rad_s * (1 + 1e-9))
+    assert np.all(peaks.velocity_rad_s <= cr16_limits().velocity_rad_s * (1 + 1e-9))
     grid = settle.resample(move, 125.0)
     assert settle.is_uniform(grid)
     assert np.allclose(np.diff(grid.time_s), 1 / 125.0)
