@@ -90,7 +90,8 @@ target_link_libraries(settle_io PUBLIC settle_core PRIVATE settle_robot nlohmann
 settle_warnings(settle_io)
 
 # settle::robot: robot descriptions, kinematics, mass matrix, elastic modes (MuJoCo).
-add_library(settle_robot src/robot.cpp src/data_dir.cpp src/physics_model.cpp src/model_command.cpp)
+add_library(settle_robot src/robot.cpp src/data_dir.cpp src/physics_model.cpp src/physics_fit.cpp
+                         src/model_command.cpp)
 add_library(settle::robot ALIAS settle_robot)
 target_link_libraries(settle_robot PUBLIC settle_core PRIVATE settle::mujoco nlohmann_json::nlohmann_json
                                                               ${CMAKE_DL_LIBS})
