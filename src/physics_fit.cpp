@@ -189,31 +189,41 @@ std::pair<double, double> spreads(const FitData& data, const ModeTable& table, s
   return {std::sqrt(sf / f_dof), nz > 0 ? std::sqrt(sz / z_dof) : 0.0};
 }
 
-}  // namespace
+// The state of one fit: the problem, its data, the parameters θ (ln of each) with their prior
+// centre θ₀, the modes at θ, and the Levenberg–Marquardt iterations spent on the main descent.
+struct Fit {
+  Problem problem;
+  FitData data;
+  Eigen::VectorXd theta0;
+  Eigen::VectorXd theta;
+  ModeTable table;
+  std::size_t iterations = 0;
+};
 
-PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescription& nominal,
-                             std::string robot_source, const PhysicsFitOptions& options) {
-  options.validate();
-  dataset.validate();
+// Throws InvalidArgument unless `nominal` has the pose model's six motors and either a damping
+// β to keep or the option to fit one.
+void check_nominal(const RobotDescription& nominal, const PhysicsFitOptions& options) {
   if (nominal.motors.size() != kPoseJointCount) {
     throw InvalidArgument("physics pose model: robot '" + nominal.name + "' has " +
                           std::to_string(nominal.motors.size()) + " motors; the pose model needs " +
                           std::to_string(kPoseJointCount));
   }
-  const bool beta_known = nominal.damping_beta_s > 0.0;
-  if (!options.fit_damping && !beta_known) {
+  if (!options.fit_damping && !(nominal.damping_beta_s > 0.0)) {
     throw InvalidArgument("physics pose model: robot '" + nominal.name +
                           "' has damping_beta_s 0 s; fit the damping or give a beta > 0");
   }
-  // Loads the MJCF and checks the description (InvalidData for an inconsistent one).
-  const Robot check(nominal, default_payload(nominal, 0.0));
+}
 
-  Problem problem;
-  problem.nominal = &nominal;
-  problem.threads = thread_count(options.threads);
-  problem.modes = std::min(options.associated_modes, check.dof());
-  problem.dof = check.dof();
-  FitData data;
+// The identified samples of `dataset` as the fit's data: ln f and ln ζ of each (NaN for ζ = 0,
+// which then has no damping residual), associated with the lowest mode, and one query of
+// `problem` per sample (its pose, its payload's group; payloads are grouped by value in the
+// order they first appear). Every pose is checked against `check`'s limits and every payload
+// against the description's maximum (InvalidArgument naming the sample). Returns the number of
+// samples with ζ > 0; throws NoResult without identified samples and InvalidArgument when the
+// damping is to be fitted and none has ζ > 0.
+std::size_t collect_samples(const CalibrationDataset& dataset, const RobotDescription& nominal,
+                            const Robot& check, const PhysicsFitOptions& options, Problem& problem,
+                            FitData& data) {
   std::map<double, std::size_t> groups;
   std::size_t damping_samples = 0;
   for (std::size_t i = 0; i < dataset.samples.size(); ++i) {
@@ -245,233 +255,267 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
         "fit damping_beta_s to");
   }
   data.mode.assign(n, 0);
+  return damping_samples;
+}
 
-  // β's start: the nominal one or, when the description has none, the least-squares value at
-  // the nominal stiffness (ζ is proportional to β, so ln β is the mean of ln ζ − ln ζ̂(β = 1)).
-  double beta_start = nominal.damping_beta_s;
-  if (!beta_known) {
-    PhysicsFitOptions no_damping = options;
-    no_damping.fit_damping = false;
-    problem.layout = parameter_layout(nominal, no_damping, 1.0);
-    RobotDescription unit_beta = nominal;
-    unit_beta.damping_beta_s = 1.0;
-    Problem unit = problem;
-    unit.nominal = &unit_beta;
-    const ModeTable t = unit.evaluate({theta_of(problem.layout, true)}).front();
-    if (t.error) std::rethrow_exception(t.error);
-    double sum = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (std::isfinite(data.log_z[i])) sum += data.log_z[i] - t.log_z[i * problem.modes];
-    }
-    beta_start = std::exp(sum / static_cast<double>(damping_samples));
+// β's start when the description has none: the least-squares value at the nominal stiffness.
+// ζ is proportional to β, so ln β is the mean over the `damping_samples` samples with ζ > 0 of
+// ln ζ − ln ζ̂(β = 1), ζ̂ the lowest mode's damping of `problem`'s queries with β = 1.
+double least_squares_beta(const Problem& problem, const FitData& data,
+                          const RobotDescription& nominal, const PhysicsFitOptions& options,
+                          std::size_t damping_samples) {
+  PhysicsFitOptions no_damping = options;
+  no_damping.fit_damping = false;
+  RobotDescription unit_beta = nominal;
+  unit_beta.damping_beta_s = 1.0;
+  Problem unit = problem;
+  unit.layout = parameter_layout(nominal, no_damping, 1.0);
+  unit.nominal = &unit_beta;
+  const ModeTable t = unit.evaluate({theta_of(unit.layout, true)}).front();
+  if (t.error) std::rethrow_exception(t.error);
+  double sum = 0.0;
+  for (std::size_t i = 0; i < data.log_f.size(); ++i) {
+    if (std::isfinite(data.log_z[i])) sum += data.log_z[i] - t.log_z[i * unit.modes];
   }
-  problem.layout = parameter_layout(nominal, options, beta_start);
-  const std::size_t p = problem.layout.size();
-  const std::size_t f_params = frequency_parameter_count(problem.layout);
-  if (n <= f_params) {
-    throw NoResult("too few samples for the physics model: " + std::to_string(n) +
-                   " identified samples for " + std::to_string(f_params) +
-                   " frequency parameters; the fit needs at least " + std::to_string(f_params + 1) +
-                   " (one residual degree of freedom for the uncertainty)");
-  }
-  const Eigen::VectorXd theta0 = theta_of(problem.layout, true);
-  Eigen::VectorXd theta = theta0;
-  ModeTable table = problem.evaluate({theta}).front();
-  if (table.error) {
+  return std::exp(sum / static_cast<double>(damping_samples));
+}
+
+// The fit's start: θ = θ₀, the nominal parameters, and their modes. Throws NoResult naming the
+// dataset's sample whose query the nominal robot has no modal analysis at.
+void start_at_nominal(Fit& fit, const CalibrationDataset& dataset,
+                      const RobotDescription& nominal) {
+  fit.theta0 = theta_of(fit.problem.layout, true);
+  fit.theta = fit.theta0;
+  fit.table = fit.problem.evaluate({fit.theta}).front();
+  if (fit.table.error) {
     std::size_t sample = 0;
     for (std::size_t i = 0, q = 0; i < dataset.samples.size(); ++i) {
       if (dataset.samples[i].status != SampleStatus::identified) continue;
-      if (q++ == table.error_query) sample = i;
+      if (q++ == fit.table.error_query) sample = i;
     }
     throw NoResult("physics pose model: the nominal robot '" + nominal.name +
                    "' has no modal analysis at sample " + std::to_string(sample) + ": " +
-                   describe_error(table.error));
+                   describe_error(fit.table.error));
   }
+}
 
-  std::size_t iterations = 0;
+// Levenberg–Marquardt on (pb, fd) from th (tb its modes), with the prior centred on theta0,
+// until a step no longer lowers the cost by `tolerance` (relative), predicted or actual, or
+// `budget` iterations are used. Updates th and tb; returns the iterations used. Throws NoResult
+// when a finite-difference step leaves a sample without a stable equilibrium.
+std::size_t levenberg_marquardt(const Problem& pb, const FitData& fd, const Eigen::VectorXd& theta0,
+                                Eigen::VectorXd& th, ModeTable& tb, double tolerance,
+                                std::size_t budget) {
+  Eigen::VectorXd r = residuals(fd, tb, pb.modes, th, theta0, pb.layout);
+  double cost = r.squaredNorm();
+  double lambda = 1e-3;
+  std::size_t used = 0;
+  Eigen::MatrixXd df;
+  Eigen::MatrixXd dz;
+  for (bool converged = false; !converged && used < budget;) {
+    ++used;
+    if (!pb.jacobian(th, tb, df, dz)) {
+      throw NoResult("physics pose model: a parameter step of " +
+                     format_number(std::max(kStep, pb.mass_step)) +
+                     " leaves the robot without a stable equilibrium at a sample");
+    }
+    const Eigen::MatrixXd J = residual_jacobian(fd, pb.modes, df, dz, pb.layout);
+    Eigen::MatrixXd A = J.transpose() * J;
+    const Eigen::VectorXd g = J.transpose() * r;
+    for (std::size_t j = 0; j < pb.layout.size(); ++j) {
+      if (pb.is_fixed(j)) A(static_cast<Index>(j), static_cast<Index>(j)) = 1.0;
+    }
+    for (bool accepted = false; !accepted;) {
+      Eigen::MatrixXd damped = A;
+      damped.diagonal() += lambda * A.diagonal();
+      Eigen::VectorXd step = damped.ldlt().solve(-g);
+      for (std::size_t j = 0; j < pb.layout.size(); ++j) {
+        if (pb.is_fixed(j)) step[static_cast<Index>(j)] = 0.0;
+      }
+      // The decrease the linearised model promises; below the tolerance there is nothing
+      // left to gain at this resolution.
+      const double predicted = -(2.0 * g.dot(step) + step.dot(A * step));
+      if (predicted <= tolerance * cost) {
+        converged = true;
+        break;
+      }
+      const Eigen::VectorXd trial = th + step;
+      const ModeTable t = pb.evaluate({trial}).front();
+      const Eigen::VectorXd rt =
+          t.error ? Eigen::VectorXd() : residuals(fd, t, pb.modes, trial, theta0, pb.layout);
+      const double trial_cost =
+          t.error ? std::numeric_limits<double>::infinity() : rt.squaredNorm();
+      if (trial_cost < cost) {
+        converged = (cost - trial_cost) <= tolerance * cost;
+        th = trial;
+        tb = t;
+        r = rt;
+        cost = trial_cost;
+        lambda = std::max(lambda * 0.3, 1e-9);
+        accepted = true;
+      } else {
+        // Too long a step (or one into an infeasible region): shorten it. A step 1e6 times
+        // shorter than Gauss–Newton's that still does not help means a minimum at this
+        // resolution (the cost is piecewise smooth, see jacobian()).
+        lambda *= 10;
+        if (lambda > 1e6) converged = accepted = true;
+      }
+    }
+  }
+  return used;
+}
+
+// The main descent: levenberg_marquardt on the whole fit at `tolerance`, counted against
+// options.max_iterations; throws NoResult when it runs out.
+void descend(Fit& fit, const PhysicsFitOptions& options, double tolerance) {
+  const std::size_t budget = options.max_iterations - fit.iterations;
+  const std::size_t used = levenberg_marquardt(fit.problem, fit.data, fit.theta0, fit.theta,
+                                               fit.table, tolerance, budget + 1);
+  if (used > budget) {
+    throw NoResult("physics pose model: the fit did not converge in " +
+                   std::to_string(options.max_iterations) +
+                   " iterations; check the nominal description and the data");
+  }
+  fit.iterations += used;
+}
+
+// The mass scale, searched globally. Its gravity torques select each sample's segment of the
+// stiffness laws, so every interval of mass scales between two threshold crossings has its own
+// smooth optimum of the stiffness scales, and a local descent from a wrong mass ends in the
+// optimum of a wrong interval (measured: from a ×1.25 start, 1.4 % from the true mass scale
+// with a residual spread of 0.56 % on noise-free data). For a grid of mass scales, coarse to
+// fine (±50 % in 10 % steps, then ±10 % in 2 %, ±2 % in 0.5 %), the stiffness scales and β are
+// fitted by two Gauss–Newton steps on an evenly strided subset of at most kProfileSamples
+// stops, and the best mass scale is kept: fit.theta and fit.table move there (their iterations
+// do not count against options.max_iterations). Throws NoResult when the robot has no modal
+// analysis at a sample there.
+void search_mass_scale(Fit& fit, const PhysicsFitOptions& options) {
+  const Problem& problem = fit.problem;
+  const FitData& data = fit.data;
+  const std::size_t n = data.log_f.size();
+  const std::size_t p = problem.layout.size();
+  const auto pm = static_cast<Index>(p - (options.fit_damping ? 2 : 1));
+  Problem sub = problem;
+  sub.fixed.assign(p, false);
+  sub.fixed[static_cast<std::size_t>(pm)] = true;
+  FitData sub_data;
+  sub.queries.clear();
+  const std::size_t stride = (n + kProfileSamples - 1) / kProfileSamples;
+  for (std::size_t i = 0; i < n; i += stride) {
+    sub.queries.push_back(problem.queries[i]);
+    sub_data.log_f.push_back(data.log_f[i]);
+    sub_data.log_z.push_back(data.log_z[i]);
+  }
+  sub_data.mode.assign(sub.queries.size(), 0);
+  // The other parameters first converge at the nominal mass scale, so each point of the
+  // search starts near its own optimum (from a far start, two steps were not enough).
+  Eigen::VectorXd best = fit.theta;
+  {
+    ModeTable tb = sub.evaluate({best}).front();
+    if (!tb.error)
+      levenberg_marquardt(sub, sub_data, fit.theta0, best, tb, 1e-6, kProfileStartIterations);
+  }
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (const auto& [half_width, step] : {std::pair{0.5, 0.1}, {0.1, 0.02}, {0.02, 0.005}}) {
+    const double centre = best[pm];
+    Eigen::VectorXd th = best;
+    const auto count = static_cast<int>(std::lround(half_width / step));
+    for (int k = -count; k <= count; ++k) {
+      th[pm] = centre + k * step;
+      ModeTable tb = sub.evaluate({th}).front();
+      if (tb.error) continue;
+      levenberg_marquardt(sub, sub_data, fit.theta0, th, tb, 1e-6, kProfileSteps);
+      const double c = residuals(sub_data, tb, sub.modes, th, fit.theta0, sub.layout).squaredNorm();
+      if (c < best_cost) {
+        best_cost = c;
+        best = th;
+      }
+    }
+  }
+  fit.theta = best;
+  fit.table = fit.problem.evaluate({fit.theta}).front();
+  if (fit.table.error) {
+    throw NoResult(
+        "physics pose model: the mass-scale search ended where the robot has no "
+        "modal analysis at a sample: " +
+        describe_error(fit.table.error));
+  }
+}
+
+// One round of the descent at the current association and weights. The mass scale moves
+// samples across the stiffness laws' thresholds (their gravity torque scales with it), where
+// the tangent stiffness and so ln f jump: the cost is a staircase in the mass scale, and a
+// descent on it stalls on a ledge (measured: from ×1.25 and ×1.3 starts, stops at 0.5–3.5 %
+// residual spread). So each pass holds every sample's segments where its equilibrium puts them
+// at the current parameters, which makes the cost smooth, descends, re-reads the segments at the
+// new parameters and repeats until they no longer change (at most kSegmentPasses passes, as the
+// mode association one level down); a last descent on Robot::modes itself polishes. Leaves
+// fit.theta and fit.table at the result; throws NoResult when the fitted robot has no modal
+// analysis at a sample.
+void descend_with_held_segments(Fit& fit, const PhysicsFitOptions& options) {
+  Problem& problem = fit.problem;
+  std::vector<std::uint8_t> held;
+  for (std::size_t pass = 0; pass < kSegmentPasses; ++pass) {
+    held = fit.table.segments;
+    problem.hold = &held;
+    fit.table = problem.evaluate({fit.theta}).front();
+    if (fit.table.error) break;  // the held model has no modes here: polish on the real one
+    descend(fit, options, options.tolerance);
+    problem.hold = nullptr;
+    fit.table = problem.evaluate({fit.theta}).front();
+    if (fit.table.error) {
+      throw NoResult("physics pose model: the fitted robot has no modal analysis at a sample: " +
+                     describe_error(fit.table.error));
+    }
+    if (fit.table.segments == held) break;
+  }
+  problem.hold = nullptr;
+  fit.table = problem.evaluate({fit.theta}).front();
+  descend(fit, options, options.tolerance);
+}
+
+// Re-associates every sample with its nearest predicted mode, re-flags the outliers and
+// re-weights by the residual spreads (dof-corrected with f_params frequency and z_params
+// damping parameters) at fit.table. Returns true when none of the three changed the problem
+// (the weights within 5 %).
+bool reassociate(Fit& fit, std::size_t f_params, std::size_t z_params) {
+  FitData& data = fit.data;
+  const std::size_t modes = fit.problem.modes;
+  const std::vector<std::size_t> mode = associate(data, fit.table, modes);
+  const bool same_mode = mode == data.mode;
+  data.mode = mode;
+  const std::vector<double> in = inliers(fit.table.log_f, data, modes);
+  const bool same_inliers = in == data.inlier;
+  data.inlier = in;
+  const auto [sf, sz] = spreads(data, fit.table, modes, f_params, z_params);
+  const bool same_weights =
+      std::abs(sf - data.s_f) <= 0.05 * data.s_f && std::abs(sz - data.s_z) <= 0.05 * data.s_z;
+  data.s_f = std::max(sf, 1e-9);
+  data.s_z = std::max(sz, 1e-9);
+  return same_mode && same_weights && same_inliers;
+}
+
+// The fitted model at fit.theta with its final statistics at the final association and weights:
+// the parameters' covariance (J^T J)^-1 of the weighted residuals with the central-difference
+// Jacobian, their identifiability (a posterior std below options.identifiable_ratio of the
+// prior's), the residual spreads, the outliers and the samples of higher modes, the condition
+// number of the data rows alone, the training range and the servo of `dataset`. Throws
+// NoResult when the fitted robot has no stable equilibrium near a sample.
+PhysicsPoseModel fitted_model(Fit& fit, const CalibrationDataset& dataset,
+                              const RobotDescription& nominal, std::string robot_source,
+                              const PhysicsFitOptions& options, std::size_t f_params,
+                              std::size_t z_params) {
+  Problem& problem = fit.problem;
+  FitData& data = fit.data;
+  const std::size_t n = data.log_f.size();
+  const std::size_t p = problem.layout.size();
   Eigen::MatrixXd d_log_f;
   Eigen::MatrixXd d_log_z;
-  const std::size_t z_params = options.fit_damping ? 1 : 0;
-  // Levenberg–Marquardt on (pb, fd) from th (tb its modes) until a step no longer lowers the
-  // cost by `tolerance` (relative), predicted or actual, or `budget` iterations are used.
-  // Returns the iterations used.
-  auto lm = [&](const Problem& pb, const FitData& fd, Eigen::VectorXd& th, ModeTable& tb,
-                double tolerance, std::size_t budget) {
-    Eigen::VectorXd r = residuals(fd, tb, pb.modes, th, theta0, pb.layout);
-    double cost = r.squaredNorm();
-    double lambda = 1e-3;
-    std::size_t used = 0;
-    Eigen::MatrixXd df;
-    Eigen::MatrixXd dz;
-    for (bool converged = false; !converged && used < budget;) {
-      ++used;
-      if (!pb.jacobian(th, tb, df, dz)) {
-        throw NoResult("physics pose model: a parameter step of " +
-                       format_number(std::max(kStep, pb.mass_step)) +
-                       " leaves the robot without a stable equilibrium at a sample");
-      }
-      const Eigen::MatrixXd J = residual_jacobian(fd, pb.modes, df, dz, pb.layout);
-      Eigen::MatrixXd A = J.transpose() * J;
-      const Eigen::VectorXd g = J.transpose() * r;
-      for (std::size_t j = 0; j < pb.layout.size(); ++j) {
-        if (pb.is_fixed(j)) A(static_cast<Index>(j), static_cast<Index>(j)) = 1.0;
-      }
-      for (bool accepted = false; !accepted;) {
-        Eigen::MatrixXd damped = A;
-        damped.diagonal() += lambda * A.diagonal();
-        Eigen::VectorXd step = damped.ldlt().solve(-g);
-        for (std::size_t j = 0; j < pb.layout.size(); ++j) {
-          if (pb.is_fixed(j)) step[static_cast<Index>(j)] = 0.0;
-        }
-        // The decrease the linearised model promises; below the tolerance there is nothing
-        // left to gain at this resolution.
-        const double predicted = -(2.0 * g.dot(step) + step.dot(A * step));
-        if (predicted <= tolerance * cost) {
-          converged = true;
-          break;
-        }
-        const Eigen::VectorXd trial = th + step;
-        const ModeTable t = pb.evaluate({trial}).front();
-        const Eigen::VectorXd rt =
-            t.error ? Eigen::VectorXd() : residuals(fd, t, pb.modes, trial, theta0, pb.layout);
-        const double trial_cost =
-            t.error ? std::numeric_limits<double>::infinity() : rt.squaredNorm();
-        if (trial_cost < cost) {
-          converged = (cost - trial_cost) <= tolerance * cost;
-          th = trial;
-          tb = t;
-          r = rt;
-          cost = trial_cost;
-          lambda = std::max(lambda * 0.3, 1e-9);
-          accepted = true;
-        } else {
-          // Too long a step (or one into an infeasible region): shorten it. A step 1e6 times
-          // shorter than Gauss–Newton's that still does not help means a minimum at this
-          // resolution (the cost is piecewise smooth, see jacobian()).
-          lambda *= 10;
-          if (lambda > 1e6) converged = accepted = true;
-        }
-      }
-    }
-    return used;
-  };
-  // The main descent: counts against options.max_iterations and fails when it runs out.
-  auto descend = [&](double tolerance) {
-    const std::size_t budget = options.max_iterations - iterations;
-    const std::size_t used = lm(problem, data, theta, table, tolerance, budget + 1);
-    if (used > budget) {
-      throw NoResult("physics pose model: the fit did not converge in " +
-                     std::to_string(options.max_iterations) +
-                     " iterations; check the nominal description and the data");
-    }
-    iterations += used;
-  };
-  // The mass scale is searched globally first. Its gravity torques select each sample's
-  // segment of the stiffness laws, so every interval of mass scales between two threshold
-  // crossings has its own smooth optimum of the stiffness scales, and a local descent from a
-  // wrong mass ends in the optimum of a wrong interval (measured: from a ×1.25 start, 1.4 %
-  // from the true mass scale with a residual spread of 0.56 % on noise-free data). For a
-  // grid of mass scales, coarse to fine (±50 % in 10 % steps, then ±10 % in 2 %, ±2 % in
-  // 0.5 %), the stiffness scales and β are fitted by two Gauss–Newton steps on an evenly
-  // strided subset of at most kProfileSamples stops, and the best mass scale is kept.
-  if (options.fit_mass_scale) {
-    const auto pm = static_cast<Index>(p - (options.fit_damping ? 2 : 1));
-    Problem sub = problem;
-    sub.fixed.assign(p, false);
-    sub.fixed[static_cast<std::size_t>(pm)] = true;
-    FitData sub_data;
-    sub.queries.clear();
-    const std::size_t stride = (n + kProfileSamples - 1) / kProfileSamples;
-    for (std::size_t i = 0; i < n; i += stride) {
-      sub.queries.push_back(problem.queries[i]);
-      sub_data.log_f.push_back(data.log_f[i]);
-      sub_data.log_z.push_back(data.log_z[i]);
-    }
-    sub_data.mode.assign(sub.queries.size(), 0);
-    // The other parameters first converge at the nominal mass scale, so each point of the
-    // search starts near its own optimum (from a far start, two steps were not enough).
-    Eigen::VectorXd best = theta;
-    {
-      ModeTable tb = sub.evaluate({best}).front();
-      if (!tb.error) lm(sub, sub_data, best, tb, 1e-6, kProfileStartIterations);
-    }
-    double best_cost = std::numeric_limits<double>::infinity();
-    for (const auto& [half_width, step] : {std::pair{0.5, 0.1}, {0.1, 0.02}, {0.02, 0.005}}) {
-      const double centre = best[pm];
-      Eigen::VectorXd th = best;
-      const auto count = static_cast<int>(std::lround(half_width / step));
-      for (int k = -count; k <= count; ++k) {
-        th[pm] = centre + k * step;
-        ModeTable tb = sub.evaluate({th}).front();
-        if (tb.error) continue;
-        lm(sub, sub_data, th, tb, 1e-6, kProfileSteps);
-        const double c = residuals(sub_data, tb, sub.modes, th, theta0, sub.layout).squaredNorm();
-        if (c < best_cost) {
-          best_cost = c;
-          best = th;
-        }
-      }
-    }
-    theta = best;
-    table = problem.evaluate({theta}).front();
-    if (table.error) {
-      throw NoResult(
-          "physics pose model: the mass-scale search ended where the robot has no "
-          "modal analysis at a sample: " +
-          describe_error(table.error));
-    }
-  }
-  // The mass scale moves samples across the stiffness laws' thresholds (their gravity torque
-  // scales with it), where the tangent stiffness and so ln f jump: the cost is a staircase in
-  // the mass scale, and a descent on it stalls on a ledge (measured: from ×1.25 and ×1.3 starts,
-  // stops at 0.5–3.5 % residual spread). So each fit holds every sample's segments where its
-  // equilibrium puts them at the current parameters, which makes the cost smooth, descends,
-  // re-reads the segments at the new parameters and repeats until they no longer change (as
-  // the mode association, one level down); a last descent on Robot::modes itself polishes.
-  auto fit_segments = [&] {
-    std::vector<std::uint8_t> held;
-    for (std::size_t pass = 0; pass < kSegmentPasses; ++pass) {
-      held = table.segments;
-      problem.hold = &held;
-      table = problem.evaluate({theta}).front();
-      if (table.error) break;  // the held model has no modes here: polish on the real one
-      descend(options.tolerance);
-      problem.hold = nullptr;
-      table = problem.evaluate({theta}).front();
-      if (table.error) {
-        throw NoResult("physics pose model: the fitted robot has no modal analysis at a sample: " +
-                       describe_error(table.error));
-      }
-      if (table.segments == held) break;
-    }
-    problem.hold = nullptr;
-    table = problem.evaluate({theta}).front();
-    descend(options.tolerance);
-  };
-  for (std::size_t round = 0; round < options.max_rounds; ++round) {
-    fit_segments();
-    // Re-associate and re-weight; stop when neither changes the problem (round 1 always
-    // continues: its association and weights were assumptions).
-    const std::vector<std::size_t> mode = associate(data, table, problem.modes);
-    const bool same_mode = mode == data.mode;
-    data.mode = mode;
-    const std::vector<double> in = inliers(table.log_f, data, problem.modes);
-    const bool same_inliers = in == data.inlier;
-    data.inlier = in;
-    const auto [sf, sz] = spreads(data, table, problem.modes, f_params, z_params);
-    const bool same_weights =
-        std::abs(sf - data.s_f) <= 0.05 * data.s_f && std::abs(sz - data.s_z) <= 0.05 * data.s_z;
-    data.s_f = std::max(sf, 1e-9);
-    data.s_z = std::max(sz, 1e-9);
-    if (round > 0 && same_mode && same_weights && same_inliers) break;
-  }
-
-  // Final statistics at the final association and weights.
   problem.mass_step = kStep;
-  if (!problem.jacobian(theta, table, d_log_f, d_log_z, true)) {
+  if (!problem.jacobian(fit.theta, fit.table, d_log_f, d_log_z, true)) {
     throw NoResult("physics pose model: the fitted robot has no stable equilibrium near a sample");
   }
-  const auto [sf, sz] = spreads(data, table, problem.modes, f_params, z_params);
+  const auto [sf, sz] = spreads(data, fit.table, problem.modes, f_params, z_params);
   data.s_f = std::max(sf, 1e-9);
   data.s_z = std::max(sz, 1e-9);
   const Eigen::MatrixXd J =
@@ -492,7 +536,7 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
   for (std::size_t j = 0; j < p; ++j) {
     PhysicsParameter& par = model.parameters[j];
     const auto jj = static_cast<Index>(j);
-    par.value = std::exp(theta[jj]);
+    par.value = std::exp(fit.theta[jj]);
     par.log_std = std::sqrt(std::max(C(jj, jj), 0.0));
     par.identifiable = par.log_std < options.identifiable_ratio * par.prior_log_std;
   }
@@ -510,7 +554,7 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
   model.residual_dof = std::max<std::size_t>(1, n - outliers - std::min(n - outliers, f_params));
   model.higher_mode_samples = static_cast<std::size_t>(
       std::count_if(data.mode.begin(), data.mode.end(), [](std::size_t k) { return k > 0; }));
-  model.iterations = iterations;
+  model.iterations = fit.iterations;
   // An exactly zero singular value (a parameter no residual depends on) is reported as 1e16,
   // the reciprocal of the working precision.
   model.condition_number = sv[sv.size() - 1] > 1e-16 * sv[0] ? sv[0] / sv[sv.size() - 1] : 1e16;
@@ -519,6 +563,48 @@ PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescr
       TrainingRange::of(dataset, options.min_joint_range_rad, options.min_payload_range_kg);
   model.servo = dataset.servo;
   return model;
+}
+
+}  // namespace
+
+PhysicsPoseModel fit_physics(const CalibrationDataset& dataset, const RobotDescription& nominal,
+                             std::string robot_source, const PhysicsFitOptions& options) {
+  options.validate();
+  dataset.validate();
+  check_nominal(nominal, options);
+  // Loads the MJCF and checks the description (InvalidData for an inconsistent one).
+  const Robot check(nominal, default_payload(nominal, 0.0));
+
+  Fit fit;
+  fit.problem.nominal = &nominal;
+  fit.problem.threads = thread_count(options.threads);
+  fit.problem.modes = std::min(options.associated_modes, check.dof());
+  fit.problem.dof = check.dof();
+  const std::size_t damping_samples =
+      collect_samples(dataset, nominal, check, options, fit.problem, fit.data);
+  const std::size_t n = fit.data.log_f.size();
+  const double beta_start =
+      nominal.damping_beta_s > 0.0
+          ? nominal.damping_beta_s
+          : least_squares_beta(fit.problem, fit.data, nominal, options, damping_samples);
+  fit.problem.layout = parameter_layout(nominal, options, beta_start);
+  const std::size_t f_params = frequency_parameter_count(fit.problem.layout);
+  const std::size_t z_params = options.fit_damping ? 1 : 0;
+  if (n <= f_params) {
+    throw NoResult("too few samples for the physics model: " + std::to_string(n) +
+                   " identified samples for " + std::to_string(f_params) +
+                   " frequency parameters; the fit needs at least " + std::to_string(f_params + 1) +
+                   " (one residual degree of freedom for the uncertainty)");
+  }
+  start_at_nominal(fit, dataset, nominal);
+  if (options.fit_mass_scale) search_mass_scale(fit, options);
+  // Rounds of descent and re-association; round 1 always continues (its association and
+  // weights were assumptions).
+  for (std::size_t round = 0; round < options.max_rounds; ++round) {
+    descend_with_held_segments(fit, options);
+    if (reassociate(fit, f_params, z_params) && round > 0) break;
+  }
+  return fitted_model(fit, dataset, nominal, std::move(robot_source), options, f_params, z_params);
 }
 
 PoseModelFitter physics_fitter(RobotDescription nominal, std::string robot_source,
