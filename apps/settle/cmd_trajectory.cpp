@@ -177,10 +177,10 @@ void register_trajectory(CLI::App& app) {
         throw InvalidArgument("the poses have " + std::to_string(n) + " joints; --robot " +
                               a->robot + " has " + std::to_string(robot.motor_count()));
       }
+      // Without --robot the robot is the default, the CR16.
       if (a->max_velocity_deg_s.empty() || a->max_acceleration_deg_s2.empty() ||
           (r.profile == Profile::scurve && a->max_jerk_deg_s3.empty())) {
-        throw InvalidArgument("the default limits are robot " + a->robot + "'s " +
-                              std::to_string(robot.motor_count()) + " joints; for " +
+        throw InvalidArgument("the default limits are the CR16's six joints; for " +
                               std::to_string(n) +
                               " joints give --max-velocity-deg-s, --max-acceleration-deg-s2" +
                               (r.profile == Profile::scurve ? " and --max-jerk-deg-s3" : ""));
