@@ -43,7 +43,7 @@ model = settle.fit_quadratic(settle.CalibrationDataset(pose, kg, f, np.full(60, 
 predicted = model.predict(pose[0], kg[0])
 # design and shape
 shaper = settle.design("ei", [predicted.mode()], sample_rate_hz=250.0)
-move = settle.plan_move(np.zeros(6), np.radians([30, 10, -20, 0, 0, 0]))
+move = settle.plan_move(np.zeros(6), np.radians([30, 10, -20, 0, 0, 0]), settle.Robot("cr16").motion_limits())
 shaped = settle.shape(move, shaper, sample_rate_hz=250.0).trajectory
 assert shaper.residual(predicted.frequency_hz) <= 0.05 + 1e-9  # EI: V = vtol at its mode
 assert np.allclose(shaped.positions_rad[-1], np.radians([30, 10, -20, 0, 0, 0]), atol=1e-12)
