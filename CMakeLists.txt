@@ -68,7 +68,8 @@ add_library(settle_core
   src/pose_model.cpp
   src/trajectory.cpp src/trajectory_plan.cpp src/trajectory_shape.cpp
   src/streaming.cpp
-  src/identify.cpp src/identify_fit.cpp src/identify_signal.cpp
+  src/identify.cpp src/identify_window.cpp src/identify_estimate.cpp src/identify_modes.cpp
+  src/identify_stops.cpp src/identify_fit.cpp src/identify_signal.cpp
   src/servo.cpp
   src/tune.cpp
 )

@@ -182,10 +182,14 @@ std::complex<double> Decimator::gain(std::complex<double> lambda) const {
   return g;
 }
 
-double Decimator::noise_correction() const {
+double Decimator::tap_energy() const {
   double s = 0.0;
   for (double h : taps) s += h * h;
-  return 1.0 / (static_cast<double>(factor) * s);
+  return s;
+}
+
+double Decimator::noise_correction() const {
+  return 1.0 / (static_cast<double>(factor) * tap_energy());
 }
 
 Decimator design_decimator(double rate_hz, std::size_t factor, double passband_hz,
