@@ -8,7 +8,7 @@
 #include <numbers>
 #include <random>
 
-#include "../src/identify_detail.hpp"  // the decimating filter's exactness is tested directly
+#include "../src/identify_detail.hpp"  // the filter and the stages are tested directly
 #include "settle/error.hpp"
 #include "settle/identify.hpp"
 #include "settle/io.hpp"
@@ -120,6 +120,134 @@ TEST(IdentifyCrlb, MatchesTheAsymptoticClosedForm) {
   // Bound scales with σ exactly.
   const auto doubled = cramer_rao_bound(truth, rate, n, 2.0 * sigma, false);
   EXPECT_NEAR(doubled[0].frequency_std_hz / bound[0].frequency_std_hz, 2.0, 1e-9);
+}
+
+// ---- stages of one identification, called directly (identify_detail.hpp) ---------------------
+
+namespace {
+
+// The samples stage 7 makes of a noise-free record of the components, unfiltered, at `rate`.
+detail::FitSamples unfiltered_samples(const std::vector<detail::Component>& comps, double rate,
+                                      std::size_t n) {
+  detail::FitSamples s;
+  s.grid.rate_hz = rate;
+  for (std::size_t j = 0; j < n; ++j) {
+    const double tau = static_cast<double>(j) / rate;
+    double y = 0.0;
+    for (const detail::Component& c : comps)
+      y += std::exp(-c.sigma * tau) *
+           (c.a * std::cos(c.omega * tau) + c.b * std::sin(c.omega * tau));
+    s.grid.tau.push_back(tau);
+    s.grid.y.push_back(y);
+  }
+  s.fitted = s.grid;
+  s.end = n;
+  return s;
+}
+
+detail::Decimator no_filter(double rate) {
+  detail::Decimator d;
+  d.taps = {1.0};
+  d.rate_hz = rate;
+  return d;
+}
+
+}  // namespace
+
+// Stage 3 on non-uniform stamps (every tenth sample 1 % of the interval late, beyond the 0.1 %
+// of printed stamps): a cubic resampling at the median interval, exact for a cubic polynomial.
+// On uniform stamps the record is the input itself, at (N − 1) / (t_N−1 − t_0).
+TEST(IdentifyStages, UniformRecordResamplesNonUniformStampsExactlyForACubic) {
+  const double h = 1e-3;
+  const auto cubic = [](double t) { return 0.3 - 1.2 * t + 0.7 * t * t + 0.25 * t * t * t; };
+  std::vector<double> stamps, values;
+  for (std::size_t k = 0; k < 2000; ++k) {
+    stamps.push_back(static_cast<double>(k) * h + (k % 10 == 5 ? 0.01 * h : 0.0));
+    values.push_back(cubic(stamps.back()));
+  }
+  const detail::TimeAxis t(stamps);
+  const detail::UniformRecord r = detail::uniform_record(t, values, 100, 1900);
+  EXPECT_FALSE(r.uniform);
+  EXPECT_NEAR(r.rate, 1.0 / h, 1e-6 / h);
+  EXPECT_EQ(r.size, r.resampled.size());
+  EXPECT_EQ(r.size,
+            static_cast<std::size_t>(std::floor((stamps[1899] - stamps[100]) * r.rate)) + 1);
+  for (std::size_t k = 0; k < r.size; ++k)
+    EXPECT_NEAR(r.samples()[k], cubic(stamps[100] + static_cast<double>(k) / r.rate), 1e-12) << k;
+
+  const detail::TimeAxis grid(values.size(), 1.0 / h);
+  const detail::UniformRecord u = detail::uniform_record(grid, values, 100, 1900);
+  EXPECT_TRUE(u.uniform);
+  EXPECT_EQ(u.samples().data(), values.data() + 100);
+  EXPECT_EQ(u.size, 1800u);
+  EXPECT_NEAR(u.rate, 1.0 / h, 1e-9 / h);
+}
+
+// Stage 8's end of the window: a decay A e^{−σt} meets the floor r · s √(2 B / rate) of its
+// bandwidth B = max(σ/π, 1/T) at t = ln(A / floor) / σ; the window keeps the samples up to
+// there, and ends at the input sample there. A line that does not decay leaves it whole.
+TEST(IdentifyStages, EndWindowCutsWhereTheEnvelopeMeetsTheNoiseFloor) {
+  const double rate = 1000.0, sigma = 2.0, amplitude = 0.5, floor_std = 0.005, ratio = 2.0;
+  const std::size_t n = 5000;
+  const std::vector<detail::Component> decaying{{sigma, 2.0 * kPi * 10.0, 0.3, -0.4}};
+  detail::FitSamples s = unfiltered_samples(decaying, rate, n);
+  const double window_s = static_cast<double>(n - 1) / rate;
+  const double floor =
+      ratio * floor_std * std::sqrt(2.0 * std::max(sigma / kPi, 1.0 / window_s) / rate);
+  const double t_cut = std::log(amplitude / floor) / sigma;
+  const auto kept = static_cast<std::size_t>(std::floor(t_cut * rate)) + 1;
+  ASSERT_GT(kept, 24u);
+  ASSERT_LT(kept, n * 9 / 10);
+  detail::ModelFit fit;
+  fit.components = decaying;
+  const detail::TimeAxis t(n, rate);
+  ASSERT_TRUE(detail::end_window(s, fit, floor_std, ratio, t, no_filter(rate), rate));
+  EXPECT_EQ(s.fitted.size(), kept);
+  EXPECT_EQ(s.grid.size(), kept);
+  EXPECT_EQ(s.end, kept);
+  EXPECT_NEAR(s.fitted.tau.back(), static_cast<double>(kept - 1) / rate, 1e-12);
+
+  detail::FitSamples whole = unfiltered_samples(decaying, rate, n);
+  fit.components = {{0.0, 2.0 * kPi * 10.0, 0.3, -0.4}};
+  EXPECT_FALSE(detail::end_window(whole, fit, floor_std, ratio, t, no_filter(rate), rate));
+  EXPECT_EQ(whole.fitted.size(), n);
+  EXPECT_EQ(whole.end, n);
+}
+
+// Stage 9 on a fit of two components e^{−στ}(a cos ωτ + b sin ωτ): the decaying one is the mode
+// f = √(σ² + ω²) / 2π, ζ = σ / 2πf, A = |a − ib|, φ = arg(a − ib), displacement A / (2πf)²,
+// dominant; the one with σ = 0 is a persistent line, no mode.
+TEST(IdentifyStages, ClassifyTurnsComponentsIntoModesAndPersistentLines) {
+  const double rate = 1000.0, fn = 10.0, zeta = 0.02, wn = 2.0 * kPi * fn;
+  const detail::Component mode{zeta * wn, wn * std::sqrt(1.0 - zeta * zeta), 0.3, 0.4};
+  const detail::Component line{0.0, 2.0 * kPi * 50.0, 0.01, 0.0};
+  detail::Estimate e;
+  e.fit.components = {mode, line};
+  e.fit.covariance = Eigen::MatrixXd::Identity(9, 9) * 1e-14;
+  e.fit.noise_var = 1e-8;
+  e.floor_std = 1e-4;
+  const detail::FitSamples s = unfiltered_samples(e.fit.components, rate, 3000);
+  detail::Band band;
+  band.report_high_hz = 100.0;
+  band.decimator = no_filter(rate);
+  const detail::Outcome out = detail::classify(s, e, band, IdentifyOptions{}, 1e-4);
+  ASSERT_EQ(out.modes.size(), 1u);
+  const IdentifiedMode& m = out.modes[0];
+  EXPECT_NEAR(m.frequency_hz, fn, 1e-12);
+  EXPECT_NEAR(m.damping_ratio, zeta, 1e-14);
+  EXPECT_NEAR(m.amplitude, 0.5, 1e-14);
+  EXPECT_NEAR(m.phase_rad, std::atan2(-0.4, 0.3), 1e-14);
+  EXPECT_NEAR(m.displacement_amplitude, 0.5 / (wn * wn), 1e-16);
+  EXPECT_TRUE(m.dominant);
+  ASSERT_EQ(out.persistent.size(), 1u);
+  EXPECT_NEAR(out.persistent[0].frequency_hz, 50.0, 1e-12);
+  EXPECT_EQ(out.persistent[0].damping_ratio, 0.0);
+  EXPECT_FALSE(out.too_few_cycles);
+  // Outside the reported band neither counts.
+  band.low_hz = 60.0;
+  const detail::Outcome above = detail::classify(s, e, band, IdentifyOptions{}, 1e-4);
+  EXPECT_TRUE(above.modes.empty());
+  EXPECT_TRUE(above.persistent.empty());
 }
 
 // The zero-phase FIR maps e^{λt} to H(λ) e^{λt} exactly wherever its support lies inside the
