@@ -66,9 +66,10 @@ add_library(settle_core
   src/design_ei.cpp
   src/design_si.cpp
   src/pose_model.cpp
-  src/trajectory.cpp
+  src/trajectory.cpp src/trajectory_plan.cpp src/trajectory_shape.cpp
   src/streaming.cpp
-  src/identify.cpp src/identify_fit.cpp src/identify_signal.cpp
+  src/identify.cpp src/identify_window.cpp src/identify_estimate.cpp src/identify_modes.cpp
+  src/identify_stops.cpp src/identify_fit.cpp src/identify_signal.cpp
   src/servo.cpp
   src/tune.cpp
 )
@@ -91,8 +92,8 @@ target_link_libraries(settle_io PUBLIC settle_core PRIVATE nlohmann_json::nlohma
 settle_warnings(settle_io)
 
 # settle::robot: robot descriptions, kinematics, mass matrix, elastic modes (MuJoCo).
-add_library(settle_robot src/robot.cpp src/data_dir.cpp src/physics_model.cpp src/model_command.cpp
-                         src/model_io.cpp)
+add_library(settle_robot src/robot.cpp src/data_dir.cpp src/physics_model.cpp src/physics_fit.cpp
+                         src/model_command.cpp src/model_io.cpp)
 add_library(settle::robot ALIAS settle_robot)
 target_link_libraries(settle_robot PUBLIC settle_core settle_io PRIVATE settle::mujoco nlohmann_json::nlohmann_json
                                                               ${CMAKE_DL_LIBS})
