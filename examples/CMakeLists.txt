@@ -13,3 +13,13 @@ foreach(example ${settle_examples})
     endif()
   endif()
 endforeach()
+# The README's quick start: it needs a model file, which tests/example_quickstart.sh fits with
+# the CLI before running it.
+add_executable(example_00_quickstart 00_quickstart.cpp)
+target_link_libraries(example_00_quickstart PRIVATE settle::core settle::robot)
+settle_warnings(example_00_quickstart)
+if(SETTLE_BUILD_TESTS AND SETTLE_BUILD_CLI)
+  add_test(NAME example_00_quickstart
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/example_quickstart.sh $<TARGET_FILE:settle_cli>
+                   $<TARGET_FILE:example_00_quickstart>)
+endif()

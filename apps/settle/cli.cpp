@@ -25,6 +25,41 @@ void add_format_option(CLI::App& command, Format& format) {
           CLI::ignore_case));
 }
 
+namespace {
+
+std::string with_role(std::string base, const std::string& role) {
+  return role.empty() ? base : base + "; " + role;
+}
+
+}  // namespace
+
+CLI::Option* add_robot_option(CLI::App& command, std::string& robot, const std::string& role) {
+  return command.add_option(
+      "--robot", robot,
+      with_role("Robot description: a name in the robot data folder (cr16, cr16-linear, rig; "
+                "share/settle/robots once installed, $SETTLE_DATA_DIR/robots if set) or a path "
+                "to its JSON file",
+                role));
+}
+
+CLI::Option* add_pose_option(CLI::App& command, std::string& pose_deg, const std::string& role) {
+  return command.add_option(
+      "--pose-deg", pose_deg,
+      with_role("Commanded joint angles [deg], comma-separated, one per motor", role));
+}
+
+CLI::Option* add_pose_option(CLI::App& command, std::vector<double>& pose_deg,
+                             const std::string& role) {
+  return command
+      .add_option("--pose-deg", pose_deg,
+                  with_role("Commanded joint angles [deg], comma-separated, one per motor", role))
+      ->delimiter(',');
+}
+
+std::string payload_help(const std::string& role) {
+  return with_role("Payload on the flange [kg], within the description's limit (cr16: 16)", role);
+}
+
 void add_shaper_options(CLI::App& command, ShaperOptions& o, bool required_shaper) {
   std::string names;
   for (ShaperKind k : kAllShaperKinds)

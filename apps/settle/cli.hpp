@@ -54,6 +54,23 @@ void add_shaper_options(CLI::App& command, ShaperOptions& options, bool required
 /// inconsistent or malformed values.
 DesignRequest to_design_request(const ShaperOptions& options);
 
+/// The options of the robot, the pose and the payload, declared by every command that takes
+/// them with one help text (`role` appended: what the command does with it).
+/// --robot NAME|FILE.
+CLI::Option* add_robot_option(CLI::App& command, std::string& robot, const std::string& role);
+/// --pose-deg A,B,C,… as text (parse_pose_deg() reads it).
+CLI::Option* add_pose_option(CLI::App& command, std::string& pose_deg, const std::string& role);
+/// --pose-deg A,B,C,… as a list of angles [deg].
+CLI::Option* add_pose_option(CLI::App& command, std::vector<double>& pose_deg,
+                             const std::string& role);
+/// The help text of --payload-kg: the shared sentence, then `role`.
+std::string payload_help(const std::string& role);
+/// --payload-kg M for a value, optional value, list or text (a range) `payload`.
+template <class T>
+CLI::Option* add_payload_option(CLI::App& command, T& payload, const std::string& role) {
+  return command.add_option("--payload-kg", payload, payload_help(role));
+}
+
 /// Six comma-separated finite angles [deg] (--pose-deg) in radians; throws InvalidArgument
 /// naming the bad field or the count. The limits are the robot's (checked by the caller).
 JointPose parse_pose_deg(const std::string& text);

@@ -249,8 +249,7 @@ void register_calibrate(CLI::App& app) {
       "motions with a stop at each pose (or read a recorded log with --log), find every stop,\n"
       "identify its free decay and write one row per stop (failed stops included, with\n"
       "identified = 0). The summary (stops, identified, failed by reason) goes to stderr.");
-  cmd->add_option("--robot", a->robot, "Robot description (name or JSON path)")
-      ->capture_default_str();
+  add_robot_option(*cmd, a->robot, "the twin a calibration run simulates")->capture_default_str();
   cmd->add_option("--nominal", a->nominal,
                   "Description the plan is computed from (excitation strokes, limits), as on a "
                   "real arm: the nominal one you have, not the simulated twin's (default: "
@@ -258,7 +257,7 @@ void register_calibrate(CLI::App& app) {
   cmd->add_option("--log", a->log,
                   "Recorded log CSV instead of the twin: time_s, q1_cmd..q6_cmd (or q1..q6 or "
                   "J1_cmd..J6_cmd) [rad], acc_x, acc_y, acc_z");
-  cmd->add_option("--payload-kg", a->payloads_kg, "Payloads [kg], comma-separated (one with --log)")
+  add_payload_option(*cmd, a->payloads_kg, "comma-separated, one run each (one with --log)")
       ->delimiter(',')
       ->required();
   cmd->add_option("--grid", a->grid, "Pose grid: paper (~2500 poses) or coarse (~160)")

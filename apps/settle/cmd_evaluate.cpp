@@ -152,7 +152,7 @@ void register_evaluate(CLI::App& app) {
       "Random moves on the twin, unshaped and with ZV, ZVD, EI, EI2, EI3 and robust SI designed "
       "from "
       "a pose model: reduction of the peak residual acceleration, delay, settle time");
-  cmd->add_option("--robot", args->robot, "Robot description (six-axis): name or JSON path")
+  add_robot_option(*cmd, args->robot, "the twin the moves run on (six axes)")
       ->capture_default_str();
   cmd->add_option("--model", args->model, "Pose model file (settle fit -o MODEL.json)")->required();
   cmd->add_option("--poses", args->poses, "Number of random moves, in [1, 100000]")
@@ -199,9 +199,9 @@ void register_evaluate(CLI::App& app) {
   cmd->add_option("--stiffness-error", args->stiffness_error,
                   "Robustness: a physics model's joint stiffnesses x (1 + this), in (-0.5, 0.5]")
       ->capture_default_str();
-  cmd->add_option("--payload-kg", args->payload_kg,
-                  "Payload of every move [kg], or A:B for payloads uniform in [A, B] "
-                  "(default: 0 to the robot's maximum)");
+  add_payload_option(*cmd, args->payload_kg,
+                     "of every move, or A:B for payloads uniform in [A, B] (default: 0 to the "
+                     "robot's maximum)");
   add_format_option(*cmd, args->format);
   cmd->callback([args, cmd] {
     const PoseModelFile file = read_pose_model(args->model);

@@ -157,10 +157,7 @@ void register_fit(CLI::App& app) {
                   "Model kind: quadratic (the paper's polynomial) or physics (the robot's modal "
                   "analysis with fitted joint stiffnesses, mass scale and damping; needs --robot)")
       ->capture_default_str();
-  cmd->add_option("--robot", args->robot,
-                  "physics: the nominal robot description the fit starts from, a name in the "
-                  "robot data folder (cr16; $SETTLE_DATA_DIR/robots if set) or a path to its "
-                  "JSON file");
+  add_robot_option(*cmd, args->robot, "physics: the nominal description the fit starts from");
   cmd->add_option("--threads", args->threads,
                   "physics: worker threads for the modal analyses (0: one per core)")
       ->check(non_negative_count())

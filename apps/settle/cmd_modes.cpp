@@ -69,19 +69,9 @@ void register_modes(CLI::App& app) {
   auto args = std::make_shared<ModesArgs>();
   auto* cmd = app.add_subcommand(
       "modes", "Vibration modes of a robot's elastic model at a rest pose (the twin's truth)");
-  cmd->add_option(
-         "--robot", args->robot,
-         "Robot description: a name in the robot data folder (cr16, cr16-linear, rig; "
-         "share/settle/robots once installed, $SETTLE_DATA_DIR/robots if set) or a path to its "
-         "JSON file")
-      ->required();
-  cmd->add_option("--payload-kg", args->payload_kg,
-                  "Payload on the flange [kg], within the description's limit (cr16: 16)")
-      ->capture_default_str();
-  cmd->add_option("--pose-deg", args->pose_deg,
-                  "Commanded joint angles [deg], comma-separated, one per motor (default: the "
-                  "description's home pose)")
-      ->delimiter(',')
+  add_robot_option(*cmd, args->robot, "")->required();
+  add_payload_option(*cmd, args->payload_kg, "")->capture_default_str();
+  add_pose_option(*cmd, args->pose_deg, "default: the description's home pose")
       ->allow_extra_args(false);
   add_format_option(*cmd, args->format);
   cmd->callback([args] {

@@ -76,13 +76,11 @@ void register_predict(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "predict", "Predict the first mode (frequency, damping, uncertainty) at a pose and payload");
   cmd->add_option("--model", args->model, "Model file (settle fit's output)")->required();
-  cmd->add_option("--pose-deg", args->pose_deg, "Joint angles a,b,c,d,e,f [deg]")->required();
-  cmd->add_option("--payload-kg", args->payload_kg,
-                  "Payload on the flange [kg], 0 to the robot's limit (16 for cr16)")
-      ->required();
-  cmd->add_option("--robot", args->robot,
-                  "Robot whose joint and payload limits a quadratic model's query is checked "
-                  "against: a name or a JSON path (a physics model checks its own robot's)")
+  add_pose_option(*cmd, args->pose_deg, "the six of the query")->required();
+  add_payload_option(*cmd, args->payload_kg, "")->required();
+  add_robot_option(*cmd, args->robot,
+                   "a quadratic model's query is checked against its joint and payload limits "
+                   "(a physics model checks its own robot's)")
       ->capture_default_str();
   cmd->add_option("--modes", args->modes,
                   "Also predict the lowest N modes (JSON: a \"modes\" array); a model that "

@@ -326,12 +326,11 @@ void register_run(CLI::App& app) {
   add_shaper_options(*cmd, a->shaper, /*required_shaper=*/false);
   cmd->add_option("--model", a->model,
                   "Pose model JSON for --to-deg: shaper for the mode predicted at the target");
-  cmd->add_option("--payload-kg", a->payload_kg, "Payload [kg] for --model");
+  add_payload_option(*cmd, a->payload_kg, "for --model");
   cmd->add_option("--plan-speed-fraction", a->plan_speed_fraction,
                   "--to-deg: fraction of each motor's speed the planned move uses")
       ->capture_default_str();
-  cmd->add_option("--robot", a->robot,
-                  "Robot description whose limits every setpoint is checked against")
+  add_robot_option(*cmd, a->robot, "every setpoint is checked against its limits")
       ->capture_default_str();
   cmd->add_option("--rate-hz", a->connection.rate_hz,
                   "Command rate [Hz] (default: Dobot v3 33.3, v4 125; UR 500 e-Series, 125 CB3)");

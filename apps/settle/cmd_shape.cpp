@@ -265,7 +265,7 @@ void register_shape(CLI::App& app) {
       "--model", a->model,
       "Pose model JSON (settle fit): one shaper per move, designed for the mode "
       "predicted at the move's end pose (needs --payload-kg; --shaper defaults to zvd)");
-  cmd->add_option("--payload-kg", a->payload_kg, "Payload [kg] for --model");
+  add_payload_option(*cmd, a->payload_kg, "for --model");
   cmd->add_option("--method", a->method,
                   "shaper (convolve with a shaper) or model (invert the physics model's "
                   "elastic-joint dynamics: setpoints that bring the links to rest at the target, "

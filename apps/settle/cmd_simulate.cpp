@@ -29,14 +29,8 @@ void register_simulate(CLI::App& app) {
       "simulate",
       "Run a joint trajectory through the digital twin; log commands, encoders and the TCP "
       "accelerometer as CSV");
-  cmd->add_option(
-         "--robot", args->robot,
-         "Robot description: a name in the robot data folder (cr16, cr16-linear, rig; "
-         "share/settle/robots once installed, $SETTLE_DATA_DIR/robots if set) or a path to its "
-         "JSON file")
-      ->required();
-  cmd->add_option("--payload-kg", args->payload_kg, "Payload on the flange [kg]")
-      ->capture_default_str();
+  add_robot_option(*cmd, args->robot, "")->required();
+  add_payload_option(*cmd, args->payload_kg, "")->capture_default_str();
   cmd->add_option("--trajectory", args->trajectory,
                   "Trajectory CSV: header time_s,<joint>,... (one column per motor), radians; "
                   "sampled at the command rate through its quintic interpolant")

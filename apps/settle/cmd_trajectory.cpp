@@ -101,9 +101,9 @@ void register_trajectory(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--profile", a->profile, "Velocity profile: trapezoid or scurve (jerk-limited)")
       ->capture_default_str();
-  cmd->add_option("--robot", a->robot,
-                  "Robot description (name or JSON path) whose motion limits the plan keeps; "
-                  "poses of another joint count need --max-velocity-deg-s and the like")
+  add_robot_option(*cmd, a->robot,
+                   "the plan keeps its motion limits (poses of another joint count need "
+                   "--max-velocity-deg-s and the like)")
       ->capture_default_str();
   cmd->add_option("--max-velocity-deg-s", a->max_velocity_deg_s,
                   "Speed limit [deg/s]: one value, or one per joint");

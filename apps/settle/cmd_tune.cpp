@@ -372,8 +372,8 @@ void register_tune(CLI::App& app) {
   cmd->add_option("--model", args->model,
                   "Instead of a record: a pose model file (settle fit's output); the mode it "
                   "predicts at --pose-deg and --payload-kg, with its std, is tuned for");
-  cmd->add_option("--pose-deg", args->pose_deg, "With --model: joint angles a,b,c,d,e,f [deg]");
-  cmd->add_option("--payload-kg", args->payload_kg, "With --model: payload on the flange [kg]");
+  add_pose_option(*cmd, args->pose_deg, "with --model: the pose to tune for");
+  add_payload_option(*cmd, args->payload_kg, "with --model");
   cmd->add_flag("--allow-extrapolation", args->allow_extrapolation,
                 "With --model: tune for a prediction whose spread exceeds 25 % of its frequency "
                 "(far outside the calibration) instead of refusing it");
