@@ -41,7 +41,7 @@ settle_warnings(oracle_study)
 # The sender-timing benchmark of docs/robots.md (60 s at 125 Hz and 500 Hz against the mocks):
 # built, not run by ctest.
 add_executable(bench_jitter bench_jitter.cpp)
-target_link_libraries(bench_jitter PRIVATE settle::robot_io)
+target_link_libraries(bench_jitter PRIVATE settle::robot_io settle::robot)
 settle_warnings(bench_jitter)
 # The warm start of the exact EI family (src/design_ei_seed.inc): built, not run by ctest.
 add_executable(ei_seed_fit ei_seed_fit.cpp)

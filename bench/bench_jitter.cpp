@@ -18,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "settle/robot.hpp"
 #include "settle/robot_io.hpp"
 
 namespace rio = settle::robot_io;
@@ -40,23 +41,6 @@ rio::SetpointPlan sway(const rio::JointArray& start, double rate_hz, double dura
     plan.q_rad.push_back(q);
   }
   return plan;
-}
-
-// The limits every setpoint is checked against: the CR16's, motion_limits() of the cr16
-// description written out (robot_io links no robot descriptions). The sway stays far inside.
-settle::JointLimits cr16_motion_limits() {
-  constexpr double kDeg = std::numbers::pi / 180.0;
-  settle::JointLimits l;
-  for (double v : {120.0, 120.0, 180.0, 180.0, 180.0, 180.0}) {
-    l.velocity_rad_s.push_back(v * kDeg);
-    l.acceleration_rad_s2.push_back(v / 0.25 * kDeg);
-    l.jerk_rad_s3.push_back(v / 0.25 / 0.05 * kDeg);
-  }
-  for (double r : {360.0, 360.0, 160.0, 360.0, 360.0, 360.0}) {
-    l.position_min_rad.push_back(-r * kDeg);
-    l.position_max_rad.push_back(r * kDeg);
-  }
-  return l;
 }
 
 void print(const char* what, double rate_hz, const rio::JitterStats& j, bool realtime) {
@@ -116,7 +100,7 @@ int main(int argc, char** argv) {
     }
   }
   rio::RunOptions options;
-  options.limits = cr16_motion_limits();
+  options.limits = settle::motion_limits(settle::load_robot("cr16", 0.0));
   options.settle_s = 0.0;
   options.realtime = realtime;
   options.feedback_timeout_s = 1.0;

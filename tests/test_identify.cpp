@@ -16,6 +16,7 @@
 #include "test_support.hpp"
 
 using namespace settle;
+using test::message_of;
 
 namespace {
 
@@ -86,15 +87,6 @@ struct Beam {
   const char* file;
   double f_lo, f_hi;
 };
-
-std::string message_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "no error";
-}
 
 }  // namespace
 

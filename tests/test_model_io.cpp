@@ -4,27 +4,15 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <functional>
 
 #include "settle/error.hpp"
 #include "settle/model_io.hpp"
 #include "settle/pose_model.hpp"
 #include "synthetic_arm.hpp"
+#include "test_support.hpp"
 
 using namespace settle;
-
-namespace {
-
-std::string message_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "no error";
-}
-
-}  // namespace
+using test::message_of;
 
 TEST(PoseModelIo, ModelFileRoundTripsExactly) {
   const auto data = test::synthetic_dataset(test::synthetic_grid({0, 8, 16}, 30.0), 0.002, 0.05, 2);

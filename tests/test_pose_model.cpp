@@ -13,6 +13,7 @@
 #include "test_support.hpp"
 
 using namespace settle;
+using test::message_of;
 
 namespace {
 
@@ -88,15 +89,6 @@ CalibrationDataset dataset_of(const std::vector<PoseInputs>& xs, const Coefficie
   CalibrationDataset d;
   for (const auto& x : xs) d.samples.push_back(sample_at(x, paper_polynomial(f_truth, x), damping));
   return d;
-}
-
-std::string message_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "no error";
 }
 
 }  // namespace

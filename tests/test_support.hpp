@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 #include <cstdint>
 #include <cstdlib>
+#include <exception>
+#include <functional>
 #include <initializer_list>
 #include <numbers>
 #include <string>
@@ -47,6 +49,16 @@ inline JointLimits six_joint_limits() {
     l.position_max_rad.push_back(r * kDeg);
   }
   return l;
+}
+
+/// The message of the exception `f()` throws, or "no error".
+inline std::string message_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "no error";
 }
 
 /// Expects `f()` to throw an `E` whose message contains `text`.
