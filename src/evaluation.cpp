@@ -373,6 +373,51 @@ void EvaluationOptions::validate() const {
   move.validate();
 }
 
+namespace {
+
+// Throws InvalidData unless `resumed` are the first cases of `result`'s run: no more than it
+// has, each with the move drawn at its place, the modes `predicted_modes` gives for it (the
+// same model, payload error and mode count) and a run of every method of result.names.
+template <class Predict>
+void check_resumed_cases(const std::vector<EvaluationCase>& resumed, const EvaluationResult& result,
+                         Predict predicted_modes) {
+  const std::string where = "evaluation resume: ";
+  if (resumed.size() > result.cases.size()) {
+    throw InvalidData(where + std::to_string(resumed.size()) + " finished cases, more than the " +
+                      std::to_string(result.cases.size()) + " poses of this run");
+  }
+  for (std::size_t i = 0; i < resumed.size(); ++i) {
+    const EvaluationCase& c = resumed[i];
+    const std::string which = "case " + std::to_string(i + 1);
+    if (!(c.move == result.cases[i].move)) {
+      throw InvalidData(where + which + " (payload " + format_number(c.move.payload_kg) +
+                        " kg) is not the move this run draws at that place (payload " +
+                        format_number(result.cases[i].move.payload_kg) +
+                        " kg): the partial run was made with another seed, robot, model or "
+                        "payload range");
+    }
+    if (!(c.shaped_modes == predicted_modes(c)) || c.shaped_modes.empty() ||
+        !(c.prediction == c.shaped_modes.front())) {
+      throw InvalidData(where + which +
+                        " was shaped for other modes than this model predicts at its target: the "
+                        "partial run was made with another model, mode count or payload error");
+    }
+    // The unshaped run, one per shaper (named as the shaper designed for the modes, "zv*zv"),
+    // then the model commands by name.
+    bool same = c.runs.size() == result.names.size() && c.runs.front().shaper == "none";
+    for (std::size_t s = evaluation_shaper_names().size(); same && s < c.runs.size(); ++s)
+      same = c.runs[s].shaper == result.names[s];
+    if (!same) {
+      std::string names;
+      for (const MoveMetrics& m : c.runs) names += (names.empty() ? "" : ", ") + m.shaper;
+      throw InvalidData(where + which + " ran " + (names.empty() ? "nothing" : names) +
+                        ", not this run's methods (the partial run had other model commands)");
+    }
+  }
+}
+
+}  // namespace
+
 EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
                           const EvaluationOptions& options) {
   options.validate();
@@ -435,19 +480,36 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
     c.move.to_rad = draw_pose();
     c.move.payload_kg = options.payload_min_kg + unit(rng) * (max_kg - options.payload_min_kg);
   }
+  result.names = evaluation_shaper_names();
+  if (fitted) {
+    for (const CommandMethod& method : options.commands) result.names.push_back(method.name);
+  }
 
-  std::size_t done = 0;
+  // The payload the model is told for a case, and the modes it predicts at the case's target.
+  auto told_payload = [&](const EvaluationCase& c) {
+    return std::min(c.move.payload_kg * (1.0 + options.payload_error), description.payload.max_kg);
+  };
+  auto predicted_modes = [&](const EvaluationCase& c) {
+    JointPose target{};
+    std::copy(c.move.to_rad.begin(), c.move.to_rad.end(), target.begin());
+    return model_view.predict_modes(target, told_payload(c), options.modes);
+  };
+  check_resumed_cases(options.resume, result, predicted_modes);
+  const std::size_t skip = options.resume.size();
+  std::copy(options.resume.begin(), options.resume.end(), result.cases.begin());
+
+  std::size_t done = skip;
+  // Cases finished but not yet handed to on_case, which takes them in run order.
+  std::vector<char> finished(result.cases.size(), 0);
+  std::size_t next_emit = skip;
   std::mutex mutex;
   detail::parallel_for(
-      result.cases.size(), detail::thread_count(static_cast<unsigned>(options.threads)),
-      [&](std::size_t i) {
+      result.cases.size() - skip, detail::thread_count(static_cast<unsigned>(options.threads)),
+      [&](std::size_t k) {
+        const std::size_t i = skip + k;
         EvaluationCase& c = result.cases[i];
         const Robot robot(description, default_payload(description, c.move.payload_kg));
-        JointPose target{};
-        std::copy(c.move.to_rad.begin(), c.move.to_rad.end(), target.begin());
-        const double told_kg =
-            std::min(c.move.payload_kg * (1.0 + options.payload_error), description.payload.max_kg);
-        c.shaped_modes = model_view.predict_modes(target, told_kg, options.modes);
+        c.shaped_modes = predicted_modes(c);
         c.prediction = c.shaped_modes.front();
         c.truth = robot.modes(c.move.to_rad).modes.front().to_mode();
         MoveOptions mo = options.move;
@@ -458,12 +520,16 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
           const PhysicsPoseModel& pm = perturbed ? *perturbed : *physics;
           for (const CommandMethod& method : options.commands) {
             c.runs.push_back(run_command_method(robot, pm, c.move, method, c.shaped_modes, mo,
-                                                c.runs.front().threshold_mps2, told_kg,
+                                                c.runs.front().threshold_mps2, told_payload(c),
                                                 options.servo_bandwidth_hz));
           }
         }
         const std::lock_guard lock(mutex);
         ++done;
+        finished[i] = 1;
+        for (; next_emit < result.cases.size() && finished[next_emit]; ++next_emit) {
+          if (options.on_case) options.on_case(next_emit, result.cases[next_emit]);
+        }
         if (options.progress) options.progress(done, result.cases.size());
       });
 
@@ -472,10 +538,6 @@ EvaluationResult evaluate(std::string_view robot_name, const PoseModel& model,
     ferr.push_back(std::abs(c.prediction.frequency_hz - c.truth.frequency_hz) /
                    c.truth.frequency_hz);
   result.median_frequency_error = percentile(ferr, 0.5);
-  result.names = evaluation_shaper_names();
-  if (fitted) {
-    for (const CommandMethod& method : options.commands) result.names.push_back(method.name);
-  }
   const auto& names = result.names;
   for (std::size_t s = 0; s < names.size(); ++s) {
     ShaperSummary sum;

@@ -69,6 +69,9 @@ cmp -s "$tmp/whole.csv" "$tmp/cut.csv" || { echo "FAIL: resumed run differs"; di
 [ ! -e "$tmp/cut.csv.partial" ] || { echo "FAIL: journal left after the resumed run"; fail=1; }
 expect_error 2 "give -o" "resume without an output file" -- "${run[@]}" --resume
 expect_error 2 "--resume" "resume of a log" -- calibrate --log "$tmp/whole.csv" --payload-kg 0 --resume
+# A run refused before its first chunk leaves no journal behind.
+expect_error 2 "command_rate_hz 1e+06" "calibrate refused" -- "${run[@]}" --command-rate-hz 1e6 -o "$tmp/none.csv"
+[ ! -e "$tmp/none.csv.partial" ] || { echo "FAIL: a refused calibrate left its journal"; fail=1; }
 
 # A recorded log: two stops, a 10 Hz decay after the first, nothing after the second.
 awk 'BEGIN {

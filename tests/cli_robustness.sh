@@ -374,7 +374,7 @@ done
 no_output "simulate"
 
 # ---- settle evaluate -----------------------------------------------------------------------------
-E=(evaluate --poses 1)
+E=(evaluate --poses 1 -o "$out/e.json")  # a refused run leaves no report and no journal
 expect_error 3 "cannot open" "evaluate missing model" -- "${E[@]}" --model "$tmp/missing.json"
 expect_error 3 "model_trunc.json: not valid JSON" "evaluate truncated model" -- "${E[@]}" --model "$tmp/model_trunc.json"
 expect_error 3 "nested deeper than 64" "evaluate deep model" -- "${E[@]}" --model "$tmp/deep.json"
@@ -398,6 +398,10 @@ for o in "--servo-bandwidth-hz 40" "--smoothing 0.02" "--smoothing-boxes 2" "--c
   expect_error 2 "${o%% *} applies to the model commands" "evaluate quadratic with $o" -- "${E[@]}" --model "$tmp/model.json" $o
 done
 expect_error 2 "smoothing-boxes" "evaluate --smoothing-boxes -1" -- "${E[@]}" --model "$tmp/model.json" --smoothing-boxes -1
+for o in /nonexistent-dir/e.json "$out" /dev/full; do
+  expect_error 3 "'$o" "evaluate -o $o" -- evaluate --model "$tmp/model.json" --poses 1 --record-s 0.5 -o "$o"
+done
+no_output "evaluate"
 
 # ---- settle demo ---------------------------------------------------------------------------------
 expect_error 3 "/proc/nope" "demo --out /proc/nope" -- demo --quick --out /proc/nope

@@ -243,6 +243,69 @@ TEST(Evaluation, EvaluateRunsEveryShaperAndIsDeterministic) {
   EXPECT_EQ(a.to_string(), b.to_string());
 }
 
+TEST(Evaluation, ResumedRunIsTheUninterruptedOne) {
+  // Each finished case reaches on_case in run order whatever the thread count; given back the
+  // first ones as `resume`, a run evaluates only the rest and returns the uninterrupted result.
+  const QuadraticPoseModel model = small_model();
+  EvaluationOptions o;
+  o.poses = 3;
+  o.seed = test::seed();
+  o.move.record_s = 1.0;
+  o.move.keep_trace = false;
+  o.threads = 2;
+  std::vector<std::size_t> order;
+  std::vector<EvaluationCase> journal;
+  o.on_case = [&](std::size_t index, const EvaluationCase& c) {
+    order.push_back(index);
+    journal.push_back(c);
+  };
+  const EvaluationResult whole = evaluate("cr16", model, o);
+  EXPECT_EQ(order, (std::vector<std::size_t>{0, 1, 2}));
+  EXPECT_EQ(journal, whole.cases);
+  // Interrupted after the first case, resumed on one thread.
+  order.clear();
+  o.resume = {journal.front()};
+  o.threads = 1;
+  const EvaluationResult resumed = evaluate("cr16", model, o);
+  EXPECT_EQ(order, (std::vector<std::size_t>{1, 2}));
+  EXPECT_EQ(resumed, whole);
+}
+
+TEST(Evaluation, ResumeRefusesCasesOfAnotherRun) {
+  const QuadraticPoseModel model = small_model();
+  EvaluationOptions o;
+  o.poses = 1;
+  o.seed = test::seed();
+  o.move.record_s = 1.0;
+  o.move.keep_trace = false;
+  o.threads = 1;
+  const EvaluationResult r = evaluate("cr16", model, o);
+  const EvaluationCase done = r.cases.front();
+  // Every case finished: nothing runs again.
+  o.resume = {done};
+  o.on_case = [](std::size_t, const EvaluationCase&) { ADD_FAILURE() << "a finished case ran"; };
+  EXPECT_EQ(evaluate("cr16", model, o), r);
+  o.on_case = {};
+  o.resume = {done, done};  // more cases than poses
+  EXPECT_THROW(evaluate("cr16", model, o), InvalidData);
+  o.resume = {done};
+  o.seed += 1;  // another seed draws another move
+  EXPECT_THROW(evaluate("cr16", model, o), InvalidData);
+  o.seed -= 1;
+  o.payload_error = 0.5;  // the model told another payload predicts other modes
+  EXPECT_THROW(evaluate("cr16", model, o), InvalidData);
+  o.payload_error = 0.0;
+  EvaluationCase cut = done;
+  cut.runs.pop_back();  // a run of a method missing
+  o.resume = {cut};
+  EXPECT_THROW(evaluate("cr16", model, o), InvalidData);
+  // An exception of on_case ends the run with it.
+  o.resume = {};
+  o.poses = 2;
+  o.on_case = [](std::size_t, const EvaluationCase&) { throw IoError("journal full"); };
+  EXPECT_THROW(evaluate("cr16", model, o), IoError);
+}
+
 TEST(Evaluation, EvaluateRejectsBadInput) {
   const QuadraticPoseModel model = small_model();
   EvaluationOptions o;

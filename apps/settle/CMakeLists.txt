@@ -11,7 +11,7 @@ add_executable(settle_cli
   cmd_trajectory.cpp
   trajectory_output.cpp
   cmd_evaluate.cpp cmd_demo.cpp
-  cmd_calibrate.cpp
+  cmd_calibrate.cpp journal.cpp
   cmd_identify.cpp identify_options.cpp
   cmd_run.cpp
   cmd_tune.cpp

@@ -1,13 +1,9 @@
 // settle calibrate: the calibration dataset of the pose model, from the twin or a recorded log.
 
-#include <cerrno>
 #include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
-#include <filesystem>
-#include <fstream>
 #include <initializer_list>
 #include <iostream>
 #include <memory>
@@ -15,6 +11,7 @@
 #include <optional>
 
 #include "cli.hpp"
+#include "journal.hpp"
 #include "settle/calibration.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
@@ -57,19 +54,12 @@ std::string summary(const CalibrationReport& r, double seconds) {
   return out;
 }
 
-// The journal of a run written to a file: OUTPUT.partial holds the settings, the CSV header
-// and then each finished chunk's rows followed by its failure reasons, its servo fit and an
-// end marker, flushed as the chunk finishes. An interrupted run keeps every finished chunk;
-// `--resume` reads them back and runs the rest. The output itself is written once, at the end,
-// atomically, and the journal removed.
+// The journal (journal.hpp) of a run written to a file: the settings line, the CSV header, then
+// each finished chunk's rows followed by its failure reasons, its servo fit and an end marker.
 constexpr std::string_view kRunComment = "# settle calibrate run: ";
 constexpr std::string_view kFailedComment = "# settle failed: ";
 constexpr std::string_view kServoRunComment = "# settle servo-run: payload=";
 constexpr std::string_view kChunkComment = "# settle chunk done: ";
-
-std::filesystem::path journal_path(const std::string& output) {
-  return output + ".partial";
-}
 
 // The journal's first line: every setting the stops depend on, so a resume with other settings
 // is refused (the plan check in the library also compares every stop's pose and payload).
@@ -95,35 +85,6 @@ std::string rows_of(const std::vector<CalibrationSample>& samples) {
   return text.substr(text.find('\n') + 1);
 }
 
-// Appends to the journal, flushed before it returns.
-class Journal {
- public:
-  Journal(std::filesystem::path path, bool keep) : path_(std::move(path)) {
-    errno = 0;
-    out_.open(path_, std::ios::binary | (keep ? std::ios::app : std::ios::trunc));
-    if (!out_) fail(errno);
-  }
-  void append(std::string_view text) {
-    errno = 0;
-    out_.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out_.flush();
-    if (!out_) fail(errno);
-  }
-  void remove() {
-    out_.close();
-    std::error_code ignored;
-    std::filesystem::remove(path_, ignored);
-  }
-
- private:
-  [[noreturn]] void fail(int error) const {
-    throw IoError("cannot write the run's journal '" + path_.string() + "'" +
-                  (error ? std::string(": ") + std::strerror(error) : std::string()));
-  }
-  std::filesystem::path path_;
-  std::ofstream out_;
-};
-
 std::string chunk_text(const CalibrationChunkResult& c, std::size_t first_row, std::size_t total) {
   std::string text = rows_of(c.part.dataset.samples);
   for (std::size_t i = 0; i < c.part.reasons.size(); ++i) {
@@ -147,43 +108,9 @@ struct Resumed {
   std::size_t chunks = 0;
 };
 
-// The settings of two run lines that differ, as "seed 1 there, 5 here; ...".
-InvalidArgument settings_differ(const std::string& source, std::string_view had,
-                                std::string_view want) {
-  auto fields = [](std::string_view line) {
-    std::vector<std::pair<std::string, std::string>> out;
-    line.remove_prefix(kRunComment.size());
-    while (!line.empty()) {
-      const std::size_t space = std::min(line.find(' '), line.size());
-      const std::string_view f = line.substr(0, space);
-      const std::size_t eq = f.find('=');
-      out.emplace_back(std::string(f.substr(0, eq)),
-                       eq == std::string_view::npos ? "" : std::string(f.substr(eq + 1)));
-      line.remove_prefix(std::min(line.size(), space + 1));
-    }
-    return out;
-  };
-  const auto a = fields(had), b = fields(want);
-  std::string diff;
-  for (const auto& [key, value] : b) {
-    std::string there = "(none)";
-    for (const auto& [k, v] : a) {
-      if (k == key) there = v;
-    }
-    if (there != value) {
-      diff += (diff.empty() ? "" : "; ") + key + " " + (there.empty() ? "''" : there) + " there, " +
-              (value.empty() ? "''" : value) + " here";
-    }
-  }
-  if (diff.empty()) diff = "its settings line differs";
-  return InvalidArgument(source + " is a run with other settings (" + diff +
-                         "): resume with the same options, or delete it to start over");
-}
-
-Resumed read_journal(const std::filesystem::path& path, const std::string& expected_run_line) {
-  const std::string text = read_text_file(path);
+Resumed read_journal(const std::string& text, const std::string& source,
+                     const std::string& expected_run_line) {
   Resumed r;
-  const std::string source = path.string();
   std::size_t pos = 0, line_number = 0;
   bool have_run_line = false;
   std::vector<std::pair<std::size_t, std::string>> failed;
@@ -383,40 +310,20 @@ void register_calibrate(CLI::App& app) {
       options.excitation_deg = a->excitation_deg;
       options.chunk_poses = a->chunk_poses;
       if (!a->nominal.empty()) options.planning = read_robot_description(a->nominal);
-      std::error_code ec;
-      const auto output_status = std::filesystem::status(a->output, ec);
-      const bool to_file = !a->output.empty() && a->output != "-" &&
-                           (!std::filesystem::exists(output_status) ||
-                            std::filesystem::is_regular_file(output_status));
-      if (a->resume && !to_file) {
-        throw InvalidArgument("--resume continues a run journaled next to its -o file; give -o");
-      }
       std::size_t resumed_rows = 0;
-      if (to_file) {
-        const std::filesystem::path jpath = journal_path(a->output);
+      if (const auto jpath = journal_path(a->output, a->resume)) {
         const std::string line = run_line(*a, options, poses.size());
         chunk_count = calibration_chunks(poses.size(), options).size();
-        bool keep = false;
-        if (std::filesystem::exists(jpath, ec)) {
-          if (!a->resume) {
-            throw InvalidArgument(jpath.string() +
-                                  " holds an interrupted run: continue it with --resume, or "
-                                  "delete it to start over");
-          }
-          Resumed r = read_journal(jpath, line);
-          std::filesystem::resize_file(jpath, r.bytes, ec);
-          if (ec) throw IoError("cannot truncate '" + jpath.string() + "': " + ec.message());
-          keep = r.chunks > 0;
+        std::size_t keep = 0;
+        if (const auto text = interrupted_run(*jpath, a->resume, "settle calibrate", "stop")) {
+          Resumed r = read_journal(*text, jpath->string(), line);
+          if (r.chunks > 0) keep = r.bytes;
           resumed_rows = r.partial.report.dataset.samples.size();
-          std::cerr << "settle calibrate: resuming " << jpath.string() << ": " << r.chunks << " of "
-                    << chunk_count << " chunks (" << resumed_rows << " stops) done\n";
-          if (keep) options.resume = std::move(r.partial);
-        } else if (a->resume) {
-          std::cerr << "settle calibrate: no " << jpath.string()
-                    << " to resume; running from the first stop\n";
+          std::cerr << "settle calibrate: resuming " << jpath->string() << ": " << r.chunks
+                    << " of " << chunk_count << " chunks (" << resumed_rows << " stops) done\n";
+          if (r.chunks > 0) options.resume = std::move(r.partial);
         }
-        journal.emplace(jpath, keep);
-        if (!keep) journal->append(line + "\n" + format_calibration_dataset({}));
+        journal.emplace(*jpath, keep, line + "\n" + format_calibration_dataset({}));
         first_row = resumed_rows;
         options.on_chunk = [&](const CalibrationChunkResult& c) {
           journal->append(chunk_text(c, first_row, chunk_count));

@@ -4,6 +4,8 @@
 #include <unistd.h>
 
 #include <cctype>
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -12,8 +14,10 @@
 
 #include "cli.hpp"
 #include "evaluation_output.hpp"
+#include "journal.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/version.hpp"
 
 namespace settle::cli {
 namespace {
@@ -39,6 +43,8 @@ struct EvaluateArgs {
   double stiffness_error = 0.0;
   std::string payload_kg;
   Format format = Format::text;
+  std::string output;
+  bool resume = false;
 };
 
 nlohmann::ordered_json metrics_json(const MoveMetrics& m, const MoveMetrics& unshaped) {
@@ -55,6 +61,194 @@ nlohmann::ordered_json deg_array(const std::vector<double>& rad) {
   nlohmann::ordered_json a = nlohmann::ordered_json::array();
   for (double q : rad) a.push_back(q / kDeg);
   return a;
+}
+
+// The journal (journal.hpp) of a run written to a file: the settings line, then one line per
+// finished case in run order, `{"case": k, …}` with every field of the EvaluationCase as
+// compact JSON; numbers as the shortest text that reads back to the same double (and a
+// non-finite one as its name, which JSON numbers cannot hold), so that a resumed run's report
+// is the uninterrupted run's byte for byte.
+constexpr std::string_view kRunComment = "# settle evaluate run: ";
+
+// The journal's first line: every setting the cases depend on, so a resume with other settings
+// is refused (the library also checks each finished case's move and predicted modes).
+std::string run_line(const EvaluateArgs& a) {
+  std::string shapers;
+  for (const std::string& s : a.command_shapers) shapers += (shapers.empty() ? "" : ",") + s;
+  return std::string(kRunComment) + "robot=" + a.robot + " model=" + a.model +
+         " poses=" + std::to_string(a.poses) + " seed=" + std::to_string(a.seed) +
+         " payload_kg=" + (a.payload_kg.empty() ? "robot" : a.payload_kg) +
+         " modes=" + std::to_string(a.modes) +
+         " command_rate_hz=" + format_number(a.command_rate_hz) +
+         " record_s=" + format_number(a.record_s) + " block_s=" + format_number(a.block_s) +
+         " accel_rate_hz=" + format_number(a.accel_rate_hz) + " servo_bandwidth_hz=" +
+         (a.servo_bandwidth_hz ? format_number(*a.servo_bandwidth_hz) : "model") +
+         " smoothing=" + format_number(a.smoothing) +
+         " smoothing_boxes=" + std::to_string(a.smoothing_boxes) + " command_shapers=" + shapers +
+         " payload_error=" + format_number(a.payload_error) +
+         " stiffness_error=" + format_number(a.stiffness_error) +
+         " settle=" + std::string(kVersion);
+}
+
+using Json = nlohmann::ordered_json;
+
+Json number(double v) {
+  return std::isfinite(v) ? Json(v) : Json(format_number(v));
+}
+
+double number_of(const Json& j) {
+  if (j.is_number()) return j.get<double>();
+  const std::string text = j.get<std::string>();
+  double v = 0.0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || end != text.data() + text.size() || std::isfinite(v)) {
+    throw InvalidData("'" + text + "' is not a number");
+  }
+  return v;
+}
+
+Json numbers(const std::vector<double>& v) {
+  Json a = Json::array();
+  for (double x : v) a.push_back(number(x));
+  return a;
+}
+
+std::vector<double> numbers_of(const Json& j) {
+  std::vector<double> v;
+  for (const Json& x : j.get_ref<const Json::array_t&>()) v.push_back(number_of(x));
+  return v;
+}
+
+Json prediction_record(const ModePrediction& p) {
+  return {{"frequency_hz", number(p.frequency_hz)},
+          {"damping_ratio", number(p.damping_ratio)},
+          {"frequency_std_hz", number(p.frequency_std_hz)},
+          {"damping_std", number(p.damping_std)},
+          {"extrapolated", p.extrapolated},
+          {"clamped", p.clamped}};
+}
+
+ModePrediction prediction_of(const Json& j) {
+  ModePrediction p;
+  p.frequency_hz = number_of(j.at("frequency_hz"));
+  p.damping_ratio = number_of(j.at("damping_ratio"));
+  p.frequency_std_hz = number_of(j.at("frequency_std_hz"));
+  p.damping_std = number_of(j.at("damping_std"));
+  p.extrapolated = j.at("extrapolated").get<bool>();
+  p.clamped = j.at("clamped").get<bool>();
+  return p;
+}
+
+Json case_record(std::size_t index, const EvaluationCase& c) {
+  Json j;
+  j["case"] = index + 1;
+  j["from_rad"] = numbers(c.move.from_rad);
+  j["to_rad"] = numbers(c.move.to_rad);
+  j["payload_kg"] = number(c.move.payload_kg);
+  j["prediction"] = prediction_record(c.prediction);
+  j["truth"] = {{"frequency_hz", number(c.truth.frequency_hz)},
+                {"damping_ratio", number(c.truth.damping_ratio)}};
+  j["shaped_modes"] = Json::array();
+  for (const ModePrediction& p : c.shaped_modes) j["shaped_modes"].push_back(prediction_record(p));
+  j["runs"] = Json::array();
+  for (const MoveMetrics& m : c.runs) {
+    j["runs"].push_back({{"shaper", m.shaper},
+                         {"peak_residual_mps2", number(m.peak_residual_mps2)},
+                         {"settle_time_s", number(m.settle_time_s)},
+                         {"settled", m.settled},
+                         {"threshold_mps2", number(m.threshold_mps2)},
+                         {"delay_s", number(m.delay_s)},
+                         {"move_time_s", number(m.move_time_s)},
+                         {"total_time_s", number(m.total_time_s)},
+                         {"flange_error_m", number(m.flange_error_m)},
+                         {"trace_time_s", numbers(m.trace_time_s)},
+                         {"trace_mps2", numbers(m.trace_mps2)}});
+  }
+  return j;
+}
+
+EvaluationCase case_of(const Json& j) {
+  EvaluationCase c;
+  c.move.from_rad = numbers_of(j.at("from_rad"));
+  c.move.to_rad = numbers_of(j.at("to_rad"));
+  c.move.payload_kg = number_of(j.at("payload_kg"));
+  c.prediction = prediction_of(j.at("prediction"));
+  c.truth.frequency_hz = number_of(j.at("truth").at("frequency_hz"));
+  c.truth.damping_ratio = number_of(j.at("truth").at("damping_ratio"));
+  for (const Json& p : j.at("shaped_modes").get_ref<const Json::array_t&>())
+    c.shaped_modes.push_back(prediction_of(p));
+  for (const Json& r : j.at("runs").get_ref<const Json::array_t&>()) {
+    MoveMetrics m;
+    m.shaper = r.at("shaper").get<std::string>();
+    m.peak_residual_mps2 = number_of(r.at("peak_residual_mps2"));
+    m.settle_time_s = number_of(r.at("settle_time_s"));
+    m.settled = r.at("settled").get<bool>();
+    m.threshold_mps2 = number_of(r.at("threshold_mps2"));
+    m.delay_s = number_of(r.at("delay_s"));
+    m.move_time_s = number_of(r.at("move_time_s"));
+    m.total_time_s = number_of(r.at("total_time_s"));
+    m.flange_error_m = number_of(r.at("flange_error_m"));
+    m.trace_time_s = numbers_of(r.at("trace_time_s"));
+    m.trace_mps2 = numbers_of(r.at("trace_mps2"));
+    c.runs.push_back(std::move(m));
+  }
+  return c;
+}
+
+// The finished cases a journal holds and the length of the text that holds them (its settings
+// line and every complete case line; a line cut by the interruption is dropped).
+struct ResumedCases {
+  std::vector<EvaluationCase> cases;
+  std::size_t bytes = 0;
+};
+
+ResumedCases read_journal(const std::string& text, const std::string& source,
+                          const std::string& expected_run_line) {
+  ResumedCases r;
+  std::size_t pos = 0, line_number = 0;
+  while (pos < text.size()) {
+    const std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) break;  // a line cut by the interruption
+    const std::string_view line(text.data() + pos, end - pos);
+    ++line_number;
+    pos = end + 1;
+    if (line_number == 1) {
+      if (!line.starts_with(kRunComment)) break;
+      if (line != expected_run_line) throw settings_differ(source, line, expected_run_line);
+      r.bytes = pos;
+      continue;
+    }
+    const std::string where = source + " line " + std::to_string(line_number);
+    std::size_t index = 0;
+    std::string why;
+    try {
+      const Json j = Json::parse(line);
+      index = j.at("case").get<std::size_t>();
+      r.cases.push_back(case_of(j));
+    } catch (const nlohmann::json::exception& e) {
+      why = e.what();
+      if (const std::size_t tag = why.find("] "); why.starts_with("[json.") && tag != why.npos)
+        why.erase(0, tag + 2);
+      if (why.size() > 120) why = why.substr(0, 117) + "...";
+    } catch (const InvalidData& e) {
+      why = e.what();
+    }
+    if (!why.empty()) {
+      throw InvalidData(where + " is not a finished case (" + why +
+                        "): the journal is corrupted; delete it to start over");
+    }
+    if (index != r.cases.size()) {
+      throw InvalidData(where + " holds case " + std::to_string(index) + " where case " +
+                        std::to_string(r.cases.size()) +
+                        " belongs: the journal is corrupted; delete it to start over");
+    }
+    r.bytes = pos;
+  }
+  if (r.bytes == 0) {
+    throw InvalidData(source + " is not a settle evaluate journal (no '" +
+                      std::string(kRunComment.substr(2)) + "' line first)");
+  }
+  return r;
 }
 
 }  // namespace
@@ -201,6 +395,12 @@ void register_evaluate(CLI::App& app) {
   cmd->add_option("--payload-kg", args->payload_kg,
                   "Payload of every move [kg], or A:B for payloads uniform in [A, B] "
                   "(default: 0 to the robot's maximum)");
+  cmd->add_option("-o,--output", args->output,
+                  "Report file (default: stdout). The run journals its finished moves in "
+                  "OUTPUT.partial as it goes, written atomically to OUTPUT at the end");
+  cmd->add_flag("--resume", args->resume,
+                "Continue the interrupted run journaled in OUTPUT.partial (same options): its "
+                "finished moves are kept, the rest are run");
   add_format_option(*cmd, args->format);
   cmd->callback([args, cmd] {
     const PoseModelFile file = read_pose_model(args->model);
@@ -248,10 +448,30 @@ void register_evaluate(CLI::App& app) {
       m.shaper = parse_shaper_kind(name);
       o.commands.push_back(m);
     }
-    o.progress = stderr_progress("evaluate", "moves");
+    // A run written to a file journals its cases (journal.hpp) until the output is out.
+    std::optional<Journal> journal;
+    std::size_t resumed = 0;
+    if (const auto jpath = journal_path(args->output, args->resume)) {
+      const std::string line = run_line(*args);
+      std::size_t keep = 0;
+      if (const auto text = interrupted_run(*jpath, args->resume, "settle evaluate", "move")) {
+        ResumedCases r = read_journal(*text, jpath->string(), line);
+        resumed = r.cases.size();
+        if (resumed > 0) keep = r.bytes;
+        std::cerr << "settle evaluate: resuming " << jpath->string() << ": " << resumed << " of "
+                  << args->poses << " moves done\n";
+        o.resume = std::move(r.cases);
+      }
+      journal.emplace(*jpath, keep, line + "\n");
+      o.on_case = [&journal](std::size_t index, const EvaluationCase& c) {
+        journal->append(case_record(index, c).dump() + "\n");
+      };
+    }
+    o.progress = stderr_progress("evaluate", "moves", resumed);
     const EvaluationResult r = evaluate(args->robot, *file.model, o);
-    write_output(
-        "", args->format == Format::json ? evaluation_json(r).dump(2) + "\n" : evaluation_text(r));
+    write_output(args->output, args->format == Format::json ? evaluation_json(r).dump(2) + "\n"
+                                                            : evaluation_text(r));
+    if (journal) journal->remove();  // the output is complete: the journal has served
   });
 }
 

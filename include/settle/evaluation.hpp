@@ -190,6 +190,23 @@ MoveMetrics run_command_method(const Robot& robot, const PhysicsPoseModel& model
                                double threshold_mps2, double told_payload_kg,
                                std::optional<double> servo_bandwidth_hz = std::nullopt);
 
+/// One random case of evaluate().
+struct EvaluationCase {
+  /// The move.
+  MoveSpec move;
+  /// The model's prediction of the first mode at the target pose.
+  ModePrediction prediction;
+  /// The twin's modal truth at the target pose (first mode).
+  Mode truth;
+  /// The predicted modes the shapers were designed for, the first being `prediction`.
+  std::vector<ModePrediction> shaped_modes;
+  /// One entry per EvaluationResult::names, "none" first.
+  std::vector<MoveMetrics> runs;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
+  friend bool operator==(const EvaluationCase&, const EvaluationCase&) = default;
+};
+
 /// Options of evaluate().
 struct EvaluationOptions {
   /// Number of random moves, in [1, 100000].
@@ -227,25 +244,19 @@ struct EvaluationOptions {
   std::size_t threads = 0;
   /// Called after each finished case with (done, total); from worker threads, serialised.
   std::function<void(std::size_t, std::size_t)> progress;
+  /// Called with each finished case and its index in EvaluationResult::cases, in run order
+  /// whatever the thread count (a case that finishes early waits for the ones before it), from
+  /// worker threads but never concurrently: where a long run writes its results as it goes. An
+  /// exception it throws ends the run with that exception. May be empty.
+  std::function<void(std::size_t index, const EvaluationCase& finished)> on_case;
+  /// The first cases of an interrupted run with these options, to continue it: they are not
+  /// run again, and the result holds them followed by the rest, identical to a run that was
+  /// never interrupted (the moves are drawn up front and each case has its own noise seed).
+  /// evaluate() throws InvalidData when there are more than `poses`, or a case's move,
+  /// predicted modes or methods are not the ones this run has at its place.
+  std::vector<EvaluationCase> resume;
   /// Throws InvalidArgument naming the field and its allowed range.
   void validate() const;
-};
-
-/// One random case of evaluate().
-struct EvaluationCase {
-  /// The move.
-  MoveSpec move;
-  /// The model's prediction of the first mode at the target pose.
-  ModePrediction prediction;
-  /// The twin's modal truth at the target pose (first mode).
-  Mode truth;
-  /// The predicted modes the shapers were designed for, the first being `prediction`.
-  std::vector<ModePrediction> shaped_modes;
-  /// One entry per EvaluationResult::names, "none" first.
-  std::vector<MoveMetrics> runs;
-  /// A C++ expression reproducing this value.
-  [[nodiscard]] std::string to_string() const;
-  friend bool operator==(const EvaluationCase&, const EvaluationCase&) = default;
 };
 
 /// Summary of one shaper over the cases.
