@@ -69,6 +69,10 @@ cmp -s "$tmp/whole.csv" "$tmp/cut.csv" || { echo "FAIL: resumed run differs"; di
 [ ! -e "$tmp/cut.csv.partial" ] || { echo "FAIL: journal left after the resumed run"; fail=1; }
 expect_error 2 "give -o" "resume without an output file" -- "${run[@]}" --resume
 expect_error 2 "--resume" "resume of a log" -- calibrate --log "$tmp/whole.csv" --payload-kg 0 --resume
+for o in "--resume" "--chunk-poses 5"; do
+  expect_error 2 "${o% *} applies to a run on the twin" "list poses with $o" \
+    -- calibrate --list-poses $o --grid coarse --payload-kg 0 -o "$tmp/list.csv"
+done
 # A run refused before its first chunk leaves no journal behind.
 expect_error 2 "command_rate_hz 1e+06" "calibrate refused" -- "${run[@]}" --command-rate-hz 1e6 -o "$tmp/none.csv"
 [ ! -e "$tmp/none.csv.partial" ] || { echo "FAIL: a refused calibrate left its journal"; fail=1; }

@@ -237,9 +237,9 @@ void register_calibrate(CLI::App& app) {
               "--resume", "--chunk-poses"},
              "applies to a run on the twin, not to a recorded --log");
     } else if (a->list_poses) {
-      refuse(
-          {"--threads", "--seed", "--command-rate-hz", "--accel-rate-hz", "--settle-s", "--resume"},
-          "applies to a run on the twin; --list-poses only lists the poses");
+      refuse({"--threads", "--seed", "--command-rate-hz", "--accel-rate-hz", "--settle-s",
+              "--resume", "--chunk-poses"},
+             "applies to a run on the twin; --list-poses only lists the poses");
       refuse({"--nominal"},
              "is the plan of a run on the twin; --list-poses plans from --robot (give the "
              "nominal description as --robot)");
