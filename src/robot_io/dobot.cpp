@@ -225,6 +225,14 @@ DobotReply parse_dobot_reply(std::string_view text, std::string_view source) {
   return reply;
 }
 
+bool dobot_reply_error_id(std::string_view reply, int& error_id) noexcept {
+  std::size_t i = 0;
+  while (i < reply.size() && std::isspace(static_cast<unsigned char>(reply[i]))) ++i;
+  const char* end = reply.data() + reply.size();
+  const auto [ptr, ec] = std::from_chars(reply.data() + i, end, error_id);
+  return ec == std::errc() && ptr < end && *ptr == ',';
+}
+
 std::string dobot_error_name(int id) {
   switch (id) {
     case 0:
@@ -550,12 +558,8 @@ class DobotDriver final : public RobotDriver {
       const void* semicolon = std::memchr(begin, ';', c.buffer.size());
       if (semicolon == nullptr) break;
       const std::size_t length = static_cast<const char*>(semicolon) - begin + 1;
-      // The ErrorID is everything up to the first comma; parse it without allocating.
-      std::size_t i = 0;
-      while (i < length && std::isspace(static_cast<unsigned char>(begin[i]))) ++i;
       int id = 0;
-      const auto [ptr, ec] = std::from_chars(begin + i, begin + length, id);
-      if (ec != std::errc() || ptr >= begin + length || *ptr != ',') {
+      if (!dobot_reply_error_id({begin, length}, id)) {
         fault_.set(FaultKind::protocol,
                    "Dobot %s %s:%d: a reply that does not start with an ErrorID: '%.*s'",
                    c.name.c_str(), config_.host.c_str(), c.port,

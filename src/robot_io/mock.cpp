@@ -726,17 +726,18 @@ struct UrMock::Impl {
         s.client.socket.close();
         continue;
       }
-      while (s.client.buffer.size() >= kRtdeHeaderSize) {
-        const std::uint16_t size = get_be16(s.client.buffer.data());
-        if (size < kRtdeHeaderSize) {
+      RtdePackage package;
+      while (true) {
+        const RtdeFraming framing =
+            next_rtde_package({s.client.buffer.data(), s.client.buffer.size()}, package);
+        if (framing == RtdeFraming::incomplete) break;
+        if (framing == RtdeFraming::malformed) {
           s.client.socket.close();
           break;
         }
-        if (s.client.buffer.size() < size) break;
-        std::vector<std::uint8_t> body(s.client.buffer.data() + kRtdeHeaderSize,
-                                       s.client.buffer.data() + size);
-        const auto type = static_cast<RtdeType>(s.client.buffer.data()[2]);
-        s.client.buffer.consume(size);
+        const std::vector<std::uint8_t> body(package.payload.begin(), package.payload.end());
+        const RtdeType type = package.type;
+        s.client.buffer.consume(package.size);
         handle(s, type, body.data(), body.size());
       }
     }

@@ -175,6 +175,50 @@ RtdeRecipe parse_rtde_setup_reply(std::span<const std::uint8_t> payload,
   return recipe;
 }
 
+RtdeFraming next_rtde_package(std::span<const std::uint8_t> bytes, RtdePackage& package) noexcept {
+  if (bytes.size() < kRtdeHeaderSize) return RtdeFraming::incomplete;
+  const std::uint16_t size = get_be16(bytes.data());
+  if (size < kRtdeHeaderSize) return RtdeFraming::malformed;
+  if (bytes.size() < size) return RtdeFraming::incomplete;
+  package.type = static_cast<RtdeType>(bytes[2]);
+  package.payload = bytes.subspan(kRtdeHeaderSize, size - kRtdeHeaderSize);
+  package.size = size;
+  return RtdeFraming::complete;
+}
+
+std::string_view rtde_text_message(std::span<const std::uint8_t> payload) noexcept {
+  if (payload.empty()) return {};
+  const std::size_t length = std::min<std::size_t>(payload[0], payload.size() - 1);
+  return {reinterpret_cast<const char*>(payload.data()) + 1, length};
+}
+
+RtdeData decode_ur_output(const RtdeRecipe& recipe, std::span<const std::uint8_t> payload,
+                          RobotState& s) noexcept {
+  if (payload.empty() || payload[0] != recipe.id) return RtdeData::other_recipe;
+  std::size_t size = 0;
+  for (RtdeFieldType t : recipe.types) size += rtde_field_size(t);
+  if (payload.size() - 1 != size) return RtdeData::wrong_size;
+  // Field i starts after the fields before it (ur_output_names() order).
+  std::array<const std::uint8_t*, 9> field{};
+  const std::uint8_t* at = payload.data() + 1;
+  for (std::size_t i = 0; i < field.size() && i < recipe.types.size(); ++i) {
+    field[i] = at;
+    at += rtde_field_size(recipe.types[i]);
+  }
+  s.controller_time_s = get_be_double(field[0]);
+  for (std::size_t j = 0; j < kJointCount; ++j) {
+    s.target_q_rad[j] = get_be_double(field[1] + 8 * j);
+    s.actual_q_rad[j] = get_be_double(field[2] + 8 * j);
+  }
+  s.robot_mode = static_cast<std::int32_t>(get_be32(field[3]));
+  s.safety_mode = static_cast<std::int32_t>(get_be32(field[4]));
+  s.program_state = static_cast<int>(get_be32(field[5]));
+  s.speed_scaling = get_be_double(field[6]);
+  for (std::size_t a = 0; a < 3; ++a) s.tool_acc[a] = get_be_double(field[7] + 8 * a);
+  s.echo = static_cast<std::int32_t>(get_be32(field[8]));
+  return RtdeData::decoded;
+}
+
 std::string_view to_string(UrSeries series) {
   return series == UrSeries::e_series ? "e" : "cb3";
 }
@@ -379,7 +423,7 @@ class UrDriver final : public RobotDriver {
     payload.insert(payload.end(), joined.begin(), joined.end());
     output_ = parse_rtde_setup_reply(exchange(RtdeType::setup_outputs, payload), outputs,
                                      where() + " output setup");
-    output_offsets_ = output_.offsets();
+    output_size_ = output_.data_size();
     if (!config_.monitor_only) {
       const std::vector<std::string> inputs = ur_input_names(registers_);
       joined.clear();
@@ -418,23 +462,22 @@ class UrDriver final : public RobotDriver {
                  "UR RTDE interface: a package larger than the receive buffer");
     }
     int count = 0;
-    while (buffer_.size() >= kRtdeHeaderSize && !fault_.is_set()) {
-      const std::uint8_t* p = buffer_.data();
-      const std::uint16_t size = get_be16(p);
-      if (size < kRtdeHeaderSize) {
+    RtdePackage package;
+    while (!fault_.is_set()) {
+      const RtdeFraming framing = next_rtde_package({buffer_.data(), buffer_.size()}, package);
+      if (framing == RtdeFraming::incomplete) break;
+      if (framing == RtdeFraming::malformed) {
         fault_.set(FaultKind::malformed_packet,
                    "UR RTDE interface: a package with size field %u (< 3)",
-                   static_cast<unsigned>(size));
+                   static_cast<unsigned>(get_be16(buffer_.data())));
         break;
       }
-      if (buffer_.size() < size) break;
-      const auto type = static_cast<RtdeType>(p[2]);
-      if (type == RtdeType::data_package) {
-        decode_data(p + kRtdeHeaderSize, size - kRtdeHeaderSize, sink, count);
-      } else if (type == RtdeType::text_message && size > kRtdeHeaderSize) {
-        remember_text(p + kRtdeHeaderSize, size - kRtdeHeaderSize);
+      if (package.type == RtdeType::data_package) {
+        decode_data(package.payload, sink, count);
+      } else if (package.type == RtdeType::text_message) {
+        remember_text(package.payload);
       }
-      buffer_.consume(size);
+      buffer_.consume(package.size);
     }
     return count;
   }
@@ -609,27 +652,29 @@ class UrDriver final : public RobotDriver {
 
   // Sends a control package and waits for the reply of the same type (setup only).
   std::vector<std::uint8_t> exchange(RtdeType type, std::span<const std::uint8_t> payload) {
-    std::vector<std::uint8_t> package;
-    append_rtde_package(package, type, payload);
-    if (rtde_.send_all(package.data(), package.size(), timeout_s_) != SendResult::ok) {
+    std::vector<std::uint8_t> request;
+    append_rtde_package(request, type, payload);
+    if (rtde_.send_all(request.data(), request.size(), timeout_s_) != SendResult::ok) {
       throw RobotError(FaultKind::connection_lost, where() + ": could not send the '" +
                                                        std::string(1, static_cast<char>(type)) +
                                                        "' request");
     }
     const double end = monotonic_s() + timeout_s_;
+    RtdePackage package;
     while (true) {
-      while (buffer_.size() >= kRtdeHeaderSize) {
-        const std::uint16_t size = get_be16(buffer_.data());
-        if (size < kRtdeHeaderSize) {
-          throw RobotError(FaultKind::malformed_packet,
-                           where() + ": a package with size field " + std::to_string(size));
+      while (true) {
+        const RtdeFraming framing = next_rtde_package({buffer_.data(), buffer_.size()}, package);
+        if (framing == RtdeFraming::incomplete) break;
+        if (framing == RtdeFraming::malformed) {
+          throw RobotError(
+              FaultKind::malformed_packet,
+              where() + ": a package with size field " + std::to_string(get_be16(buffer_.data())));
         }
-        if (buffer_.size() < size) break;
-        const auto got = static_cast<RtdeType>(buffer_.data()[2]);
-        std::vector<std::uint8_t> body(buffer_.data() + kRtdeHeaderSize, buffer_.data() + size);
-        buffer_.consume(size);
+        const RtdeType got = package.type;
+        std::vector<std::uint8_t> body(package.payload.begin(), package.payload.end());
+        buffer_.consume(package.size);
         if (got == type) return body;
-        if (got == RtdeType::text_message && !body.empty()) remember_text(body.data(), body.size());
+        if (got == RtdeType::text_message) remember_text(body);
       }
       const double left = end - monotonic_s();
       if (left <= 0.0) {
@@ -645,38 +690,26 @@ class UrDriver final : public RobotDriver {
     }
   }
 
-  void remember_text(const std::uint8_t* p, std::size_t size) noexcept {
-    const std::size_t length = std::min<std::size_t>(p[0], size - 1);
-    const std::size_t n = std::min(length, last_text_.size() - 1);
-    std::memcpy(last_text_.data(), p + 1, n);
+  void remember_text(std::span<const std::uint8_t> payload) noexcept {
+    if (payload.empty()) return;
+    const std::string_view text = rtde_text_message(payload);
+    const std::size_t n = std::min(text.size(), last_text_.size() - 1);
+    std::memcpy(last_text_.data(), text.data(), n);
     last_text_[n] = '\0';
   }
 
-  void decode_data(const std::uint8_t* p, std::size_t size, FeedbackSink* sink,
-                   int& count) noexcept {
-    if (size < 1 || p[0] != output_.id) return;  // not our output recipe
-    if (size - 1 != output_.data_size()) {
+  void decode_data(std::span<const std::uint8_t> payload, FeedbackSink* sink, int& count) noexcept {
+    RobotState& s = state_;
+    const RtdeData result = decode_ur_output(output_, payload, s);
+    if (result == RtdeData::other_recipe) return;
+    if (result == RtdeData::wrong_size) {
       fault_.set(FaultKind::malformed_packet,
                  "UR RTDE interface %s:%d: a data package of %zu bytes for a recipe of %zu",
-                 config_.host.c_str(), config_.rtde_port, size - 1, output_.data_size());
+                 config_.host.c_str(), config_.rtde_port, payload.size() - 1, output_size_);
       return;
     }
-    const std::uint8_t* d = p + 1;
-    RobotState& s = state_;
     s.host_time_s = monotonic_s();
     s.unix_time_s = unix_time_s();
-    const std::size_t* o = output_offsets_.data();
-    s.controller_time_s = get_be_double(d + o[0]);
-    for (std::size_t j = 0; j < kJointCount; ++j) {
-      s.target_q_rad[j] = get_be_double(d + o[1] + 8 * j);
-      s.actual_q_rad[j] = get_be_double(d + o[2] + 8 * j);
-    }
-    s.robot_mode = static_cast<std::int32_t>(get_be32(d + o[3]));
-    s.safety_mode = static_cast<std::int32_t>(get_be32(d + o[4]));
-    s.program_state = static_cast<int>(get_be32(d + o[5]));
-    s.speed_scaling = get_be_double(d + o[6]);
-    for (std::size_t a = 0; a < 3; ++a) s.tool_acc[a] = get_be_double(d + o[7] + 8 * a);
-    s.echo = static_cast<std::int32_t>(get_be32(d + o[8]));
     counter_at_feedback_ = counter_;
     ++s.sequence;
     ++count;
@@ -715,7 +748,7 @@ class UrDriver final : public RobotDriver {
   Socket rtde_;
   ReceiveBuffer buffer_{1 << 16};
   RtdeRecipe output_, input_;
-  std::vector<std::size_t> output_offsets_;
+  std::size_t output_size_ = 0;
   RobotState state_;
   Fault fault_;
   std::int64_t counter_ = 0;

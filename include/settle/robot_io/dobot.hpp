@@ -146,6 +146,11 @@ struct DobotReply {
 /// naming `source` and quoting the text when it does not have the form above.
 DobotReply parse_dobot_reply(std::string_view text, std::string_view source);
 
+/// The ErrorID of one reply read without allocating, as the driver reads the replies to its
+/// motion commands while streaming: leading whitespace, then the integer and its comma.
+/// Returns false when the reply does not start that way. noexcept.
+bool dobot_reply_error_id(std::string_view reply, int& error_id) noexcept;
+
 /// The meaning of an ErrorID of Dobot's TCP/IP protocol: 0 "no error", −1 "execution failed",
 /// −2 "the robot is in alarm", −3 "emergency stop", −4 "powered off", −5 "a script is
 /// running", −6 "the command does not match the robot's state", −7 "the script is paused",

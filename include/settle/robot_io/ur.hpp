@@ -106,6 +106,52 @@ struct RtdeRecipe {
 RtdeRecipe parse_rtde_setup_reply(std::span<const std::uint8_t> payload,
                                   const std::vector<std::string>& names, std::string_view what);
 
+/// How the front of a received RTDE byte stream frames (next_rtde_package()).
+enum class RtdeFraming {
+  /// A whole package is there.
+  complete,
+  /// More bytes are needed: fewer than the header, or than its size field counts.
+  incomplete,
+  /// A size field below the header's 3 bytes: the stream cannot be framed any further.
+  malformed,
+};
+
+/// A package at the front of a byte stream.
+struct RtdePackage {
+  /// Its type byte (any value: readers skip the types they do not use).
+  RtdeType type{};
+  /// The bytes after the header.
+  std::span<const std::uint8_t> payload;
+  /// Header and payload: the bytes the package takes [bytes].
+  std::size_t size = 0;
+};
+
+/// Frames the package at the front of `bytes`, setting `package` when it is complete. noexcept,
+/// no allocation.
+RtdeFraming next_rtde_package(std::span<const std::uint8_t> bytes, RtdePackage& package) noexcept;
+
+/// The message of a text message's payload (v2: uint8 length, message, uint8 length, source,
+/// uint8 level), cut where the payload ends; empty for an empty payload. noexcept.
+std::string_view rtde_text_message(std::span<const std::uint8_t> payload) noexcept;
+
+/// What decode_ur_output() made of a data package.
+enum class RtdeData {
+  /// The package's fields are in the state.
+  decoded,
+  /// Another recipe's package (its id is not the recipe's): nothing read.
+  other_recipe,
+  /// The recipe's id, but not its size: nothing read (a malformed package).
+  wrong_size,
+};
+
+/// Reads a data package of the driver's output recipe (`recipe`: ur_output_names() with the
+/// types the controller confirmed) into the feedback fields of `state`: controller time,
+/// target and actual joints, robot and safety mode, runtime state, speed scaling, tool
+/// accelerometer and the servo program's echo (host times and sequence are the driver's).
+/// `payload` is the package's payload, recipe id first. noexcept, no allocation.
+RtdeData decode_ur_output(const RtdeRecipe& recipe, std::span<const std::uint8_t> payload,
+                          RobotState& state) noexcept;
+
 /// Robot series: e-Series (and UR-Series) run the control loop and RTDE at 500 Hz, CB3 at
 /// 125 Hz.
 enum class UrSeries { e_series, cb3 };
