@@ -87,7 +87,10 @@ TEST(DobotReply, ParsesTheReplyForm) {
   EXPECT_EQ(e.values, "");
   const rio::DobotReply nested = rio::parse_dobot_reply("0,{[[22],[],[]]},GetErrorID();", "test");
   EXPECT_EQ(nested.values, "[[22],[],[]]");
-  for (const char* bad : {"garbage", "x,{},A();", "0,A();", "0,{5", "0,{5},"}) {
+  // "0\n,{…}" too: the streaming path reads the ErrorID and its comma without a blank between
+  // (dobot_reply_error_id()), and the reply parser reads it the same way (fuzz_dobot found
+  // them disagreeing).
+  for (const char* bad : {"garbage", "x,{},A();", "0,A();", "0,{5", "0,{5},", "0\n,{},A();"}) {
     EXPECT_THROW(rio::parse_dobot_reply(bad, "test"), rio::RobotError) << bad;
   }
   try {
@@ -105,6 +108,12 @@ TEST(DobotReply, NamesTheErrorIds) {
   EXPECT_EQ(rio::dobot_error_name(-30002), "parameter 2 has the wrong type");
   EXPECT_EQ(rio::dobot_error_name(-40001), "parameter 1 is out of range");
   EXPECT_EQ(rio::dobot_error_name(-60003), "optional parameter 3 is out of range");
+  EXPECT_EQ(rio::dobot_error_name(-2147483647 - 1), "error -2147483648");  // −id overflowed an int
+  int id = 1;
+  EXPECT_TRUE(rio::dobot_reply_error_id(" -40001,{},ServoJ(0);", id));
+  EXPECT_EQ(id, -40001);
+  EXPECT_FALSE(rio::dobot_reply_error_id("-40001 ,{},ServoJ(0);", id));
+  EXPECT_FALSE(rio::dobot_reply_error_id("-40001", id));
 }
 
 TEST(DobotServoJ, FormatsBothDialectsInDegrees) {
@@ -159,27 +168,74 @@ TEST(Rtde, FramesPackagesBigEndian) {
 }
 
 TEST(Rtde, ParsesSetupRepliesAndNamesBadFields) {
-  const std::vector<std::string> names{"timestamp", "actual_q", "robot_mode"};
+  rio::RtdeRecipe requested;
+  requested.names = {"timestamp", "actual_q", "robot_mode"};
+  requested.types = {rio::RtdeFieldType::double_, rio::RtdeFieldType::vector6d,
+                     rio::RtdeFieldType::int32};
   std::string text = "DOUBLE,VECTOR6D,INT32";
   std::vector<std::uint8_t> payload{3};
   payload.insert(payload.end(), text.begin(), text.end());
-  const rio::RtdeRecipe r = rio::parse_rtde_setup_reply(payload, names, "test");
+  const rio::RtdeRecipe r = rio::parse_rtde_setup_reply(payload, requested, "test");
   EXPECT_EQ(r.id, 3);
+  EXPECT_EQ(r.names, requested.names);
+  EXPECT_EQ(r.types, requested.types);
   EXPECT_EQ(r.offsets(), (std::vector<std::size_t>{0, 8, 56}));
   EXPECT_EQ(r.data_size(), 60u);
   EXPECT_EQ(r.index_of("robot_mode"), 2);
-  for (const std::string bad : {"DOUBLE,NOT_FOUND,INT32", "DOUBLE,VECTOR6D,IN_USE",
-                                "DOUBLE,VECTOR6D", "DOUBLE,WHAT,INT32"}) {
+  // Unknown or busy fields, a count or a type that differs: a package laid out by the reply's
+  // types would be read past its end by the requested ones (fuzz_ur found a VECTOR3D, UINT8).
+  for (const std::string bad :
+       {"DOUBLE,NOT_FOUND,INT32", "DOUBLE,VECTOR6D,IN_USE", "DOUBLE,VECTOR6D", "DOUBLE,WHAT,INT32",
+        "DOUBLE,VECTOR3D,INT32", "DOUBLE,VECTOR6D,UINT8"}) {
     std::vector<std::uint8_t> p{1};
     p.insert(p.end(), bad.begin(), bad.end());
     try {
-      rio::parse_rtde_setup_reply(p, names, "output setup");
+      rio::parse_rtde_setup_reply(p, requested, "output setup");
       ADD_FAILURE() << bad;
     } catch (const rio::RobotError& e) {
       EXPECT_EQ(e.kind(), rio::FaultKind::protocol);
       EXPECT_NE(std::string(e.what()).find("output setup"), std::string::npos);
     }
   }
+}
+
+TEST(Rtde, DecodesTheOutputRecipesPackages) {
+  // ur_output_recipe(): timestamp, target_q, actual_q, robot_mode, safety_mode, runtime_state,
+  // target_speed_fraction, actual_tool_accelerometer, the echo register: 152 bytes.
+  const rio::RtdeRecipe recipe = rio::ur_output_recipe(rio::UrRegisters{});
+  ASSERT_EQ(recipe.data_size(), 152u);
+  EXPECT_EQ(recipe.names.back(), "output_int_register_24");
+  std::vector<std::uint8_t> payload(1 + 152, 0);
+  payload[0] = 7;
+  std::uint8_t* d = payload.data() + 1;
+  rio::put_be_double(d, 12.5);
+  for (std::size_t j = 0; j < 6; ++j) {
+    rio::put_be_double(d + 8 + 8 * j, 0.1 * static_cast<double>(j));
+    rio::put_be_double(d + 56 + 8 * j, -0.1 * static_cast<double>(j));
+  }
+  rio::put_be32(d + 104, 7);
+  rio::put_be32(d + 108, 3);
+  rio::put_be32(d + 112, 2);
+  rio::put_be_double(d + 116, 0.5);
+  for (std::size_t a = 0; a < 3; ++a)
+    rio::put_be_double(d + 124 + 8 * a, 9.0 + static_cast<double>(a));
+  rio::put_be32(d + 148, static_cast<std::uint32_t>(-1));
+  rio::RobotState s;
+  EXPECT_EQ(rio::decode_ur_output(7, payload, s), rio::RtdeData::decoded);
+  EXPECT_EQ(s.controller_time_s, 12.5);
+  EXPECT_EQ(s.target_q_rad[5], 0.5);
+  EXPECT_EQ(s.actual_q_rad[5], -0.5);
+  EXPECT_EQ(s.robot_mode, 7);
+  EXPECT_EQ(s.safety_mode, 3);
+  EXPECT_EQ(s.program_state, 2);
+  EXPECT_EQ(s.speed_scaling, 0.5);
+  EXPECT_EQ(s.tool_acc[2], 11.0);
+  EXPECT_EQ(s.echo, -1);
+  const rio::RobotState before = s;
+  EXPECT_EQ(rio::decode_ur_output(8, payload, s), rio::RtdeData::other_recipe);
+  payload.pop_back();
+  EXPECT_EQ(rio::decode_ur_output(7, payload, s), rio::RtdeData::wrong_size);
+  EXPECT_EQ(s, before);
 }
 
 TEST(UrServoProgram, ReadsTheRegistersAndServos) {
@@ -219,7 +275,7 @@ TEST(UrConfig, PicksRatesAndRegisters) {
   EXPECT_THROW(c.validate(), settle::InvalidArgument);
   c.register_base = 18;
   EXPECT_NO_THROW(c.validate());
-  EXPECT_EQ(rio::ur_input_names(c.registers()).back(), "input_int_register_19");
+  EXPECT_EQ(rio::ur_input_recipe(c.registers()).names.back(), "input_int_register_19");
   EXPECT_THROW(rio::parse_ur_series("cb2"), settle::InvalidArgument);
   EXPECT_EQ(rio::ur_safety_mode_name(3), "SAFETY_MODE_PROTECTIVE_STOP (3)");
   EXPECT_EQ(rio::ur_robot_mode_name(7), "ROBOT_MODE_RUNNING (7)");

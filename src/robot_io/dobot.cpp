@@ -192,10 +192,9 @@ DobotReply parse_dobot_reply(std::string_view text, std::string_view source) {
   const std::size_t comma = t.find(',');
   if (comma == std::string::npos) throw bad("has no comma after the ErrorID");
   DobotReply reply;
-  const std::string id = trim(std::string_view(t).substr(0, comma));
-  const auto [ptr, ec] = std::from_chars(id.data(), id.data() + id.size(), reply.error_id);
-  if (id.empty() || ec != std::errc() || ptr != id.data() + id.size()) {
-    throw bad("does not start with an integer ErrorID");
+  // The streaming path's reader, so that both read every reply alike.
+  if (!dobot_reply_error_id(t, reply.error_id)) {
+    throw bad("does not start with an integer ErrorID and its comma");
   }
   const std::size_t open = t.find('{', comma);
   if (open == std::string::npos ||
@@ -261,7 +260,9 @@ std::string dobot_error_name(int id) {
       break;
   }
   if (id > 0) return "controller alarm " + std::to_string(id);
-  const int family = -id / 10000, k = -id % 10000;
+  // In 64 bits: −INT_MIN does not fit an int.
+  const long long code = -static_cast<long long>(id);
+  const long long family = code / 10000, k = code % 10000;
   switch (family) {
     case 3:
       return "parameter " + std::to_string(k) + " has the wrong type";

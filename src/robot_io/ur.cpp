@@ -138,9 +138,13 @@ int RtdeRecipe::index_of(std::string_view name) const {
 }
 
 RtdeRecipe parse_rtde_setup_reply(std::span<const std::uint8_t> payload,
-                                  const std::vector<std::string>& names, std::string_view what) {
+                                  const RtdeRecipe& requested, std::string_view what) {
   if (payload.empty()) {
     throw RobotError(FaultKind::protocol, std::string(what) + ": empty recipe setup reply");
+  }
+  const std::vector<std::string>& names = requested.names;
+  if (requested.types.size() != names.size()) {
+    throw InvalidArgument(std::string(what) + ": the requested recipe needs a type per field");
   }
   RtdeRecipe recipe;
   recipe.id = payload[0];
@@ -170,6 +174,11 @@ RtdeRecipe parse_rtde_setup_reply(std::span<const std::uint8_t> payload,
       throw RobotError(FaultKind::protocol, std::string(what) + ": field '" + names[i] +
                                                 "' has an unknown type '" + types[i] + "'");
     }
+    if (t != requested.types[i]) {
+      throw RobotError(FaultKind::protocol, std::string(what) + ": field '" + names[i] + "' is " +
+                                                types[i] + ", settle reads it as " +
+                                                std::string(to_string(requested.types[i])));
+    }
     recipe.types.push_back(t);
   }
   return recipe;
@@ -192,18 +201,28 @@ std::string_view rtde_text_message(std::span<const std::uint8_t> payload) noexce
   return {reinterpret_cast<const char*>(payload.data()) + 1, length};
 }
 
-RtdeData decode_ur_output(const RtdeRecipe& recipe, std::span<const std::uint8_t> payload,
+namespace {
+
+// The types of ur_output_recipe()'s fields, in order.
+constexpr std::array<RtdeFieldType, 9> kOutputTypes{
+    RtdeFieldType::double_, RtdeFieldType::vector6d, RtdeFieldType::vector6d,
+    RtdeFieldType::int32,   RtdeFieldType::int32,    RtdeFieldType::uint32,
+    RtdeFieldType::double_, RtdeFieldType::vector3d, RtdeFieldType::int32};
+
+}  // namespace
+
+RtdeData decode_ur_output(std::uint8_t recipe_id, std::span<const std::uint8_t> payload,
                           RobotState& s) noexcept {
-  if (payload.empty() || payload[0] != recipe.id) return RtdeData::other_recipe;
+  if (payload.empty() || payload[0] != recipe_id) return RtdeData::other_recipe;
   std::size_t size = 0;
-  for (RtdeFieldType t : recipe.types) size += rtde_field_size(t);
+  for (RtdeFieldType t : kOutputTypes) size += rtde_field_size(t);
   if (payload.size() - 1 != size) return RtdeData::wrong_size;
-  // Field i starts after the fields before it (ur_output_names() order).
-  std::array<const std::uint8_t*, 9> field{};
+  // Field i starts after the fields before it.
+  std::array<const std::uint8_t*, kOutputTypes.size()> field{};
   const std::uint8_t* at = payload.data() + 1;
-  for (std::size_t i = 0; i < field.size() && i < recipe.types.size(); ++i) {
+  for (std::size_t i = 0; i < field.size(); ++i) {
     field[i] = at;
-    at += rtde_field_size(recipe.types[i]);
+    at += rtde_field_size(kOutputTypes[i]);
   }
   s.controller_time_s = get_be_double(field[0]);
   for (std::size_t j = 0; j < kJointCount; ++j) {
@@ -348,25 +367,32 @@ void UrConfig::validate() const {
   if (!(watchdog_s > 0.0)) throw InvalidArgument("UR servo program watchdog must be > 0 s");
 }
 
-std::vector<std::string> ur_output_names(const UrRegisters& r) {
-  return {"timestamp",
-          "target_q",
-          "actual_q",
-          "robot_mode",
-          "safety_mode",
-          "runtime_state",
-          "target_speed_fraction",
-          "actual_tool_accelerometer",
-          "output_int_register_" + std::to_string(r.int_base)};
+RtdeRecipe ur_output_recipe(const UrRegisters& r) {
+  RtdeRecipe recipe;
+  recipe.names = {"timestamp",
+                  "target_q",
+                  "actual_q",
+                  "robot_mode",
+                  "safety_mode",
+                  "runtime_state",
+                  "target_speed_fraction",
+                  "actual_tool_accelerometer",
+                  "output_int_register_" + std::to_string(r.int_base)};
+  recipe.types.assign(kOutputTypes.begin(), kOutputTypes.end());
+  return recipe;
 }
 
-std::vector<std::string> ur_input_names(const UrRegisters& r) {
-  std::vector<std::string> names;
-  for (int i = 0; i < 6; ++i)
-    names.push_back("input_double_register_" + std::to_string(r.double_base + i));
-  names.push_back("input_int_register_" + std::to_string(r.int_base));
-  names.push_back("input_int_register_" + std::to_string(r.int_base + 1));
-  return names;
+RtdeRecipe ur_input_recipe(const UrRegisters& r) {
+  RtdeRecipe recipe;
+  for (int i = 0; i < 6; ++i) {
+    recipe.names.push_back("input_double_register_" + std::to_string(r.double_base + i));
+    recipe.types.push_back(RtdeFieldType::double_);
+  }
+  for (int i = 0; i < 2; ++i) {
+    recipe.names.push_back("input_int_register_" + std::to_string(r.int_base + i));
+    recipe.types.push_back(RtdeFieldType::int32);
+  }
+  return recipe;
 }
 
 namespace {
@@ -417,17 +443,17 @@ class UrDriver final : public RobotDriver {
     }
     std::vector<std::uint8_t> payload(8);
     put_be_double(payload.data(), config_.rate_hz());
-    const std::vector<std::string> outputs = ur_output_names(registers_);
+    const RtdeRecipe outputs = ur_output_recipe(registers_);
     std::string joined;
-    for (const std::string& n : outputs) joined += (joined.empty() ? "" : ",") + n;
+    for (const std::string& n : outputs.names) joined += (joined.empty() ? "" : ",") + n;
     payload.insert(payload.end(), joined.begin(), joined.end());
     output_ = parse_rtde_setup_reply(exchange(RtdeType::setup_outputs, payload), outputs,
                                      where() + " output setup");
     output_size_ = output_.data_size();
     if (!config_.monitor_only) {
-      const std::vector<std::string> inputs = ur_input_names(registers_);
+      const RtdeRecipe inputs = ur_input_recipe(registers_);
       joined.clear();
-      for (const std::string& n : inputs) joined += (joined.empty() ? "" : ",") + n;
+      for (const std::string& n : inputs.names) joined += (joined.empty() ? "" : ",") + n;
       input_ = parse_rtde_setup_reply(
           exchange(RtdeType::setup_inputs,
                    std::span(reinterpret_cast<const std::uint8_t*>(joined.data()), joined.size())),
@@ -700,7 +726,7 @@ class UrDriver final : public RobotDriver {
 
   void decode_data(std::span<const std::uint8_t> payload, FeedbackSink* sink, int& count) noexcept {
     RobotState& s = state_;
-    const RtdeData result = decode_ur_output(output_, payload, s);
+    const RtdeData result = decode_ur_output(output_.id, payload, s);
     if (result == RtdeData::other_recipe) return;
     if (result == RtdeData::wrong_size) {
       fault_.set(FaultKind::malformed_packet,

@@ -100,11 +100,13 @@ struct RtdeRecipe {
   friend bool operator==(const RtdeRecipe&, const RtdeRecipe&) = default;
 };
 
-/// Parses a setup reply payload (uint8 id, comma-separated types) for the requested `names`.
-/// Throws RobotError(protocol) naming the field for NOT_FOUND, IN_USE, an unknown type or a
-/// count that does not match.
+/// Parses a setup reply payload (uint8 id, comma-separated types) for the `requested` recipe
+/// (its names, and the types settle reads or writes them as): the recipe with the
+/// controller's id. Throws RobotError(protocol) naming the field for NOT_FOUND, IN_USE, an
+/// unknown type or one other than requested (a package laid out otherwise would be misread),
+/// or a count that does not match.
 RtdeRecipe parse_rtde_setup_reply(std::span<const std::uint8_t> payload,
-                                  const std::vector<std::string>& names, std::string_view what);
+                                  const RtdeRecipe& requested, std::string_view what);
 
 /// How the front of a received RTDE byte stream frames (next_rtde_package()).
 enum class RtdeFraming {
@@ -144,12 +146,12 @@ enum class RtdeData {
   wrong_size,
 };
 
-/// Reads a data package of the driver's output recipe (`recipe`: ur_output_names() with the
-/// types the controller confirmed) into the feedback fields of `state`: controller time,
-/// target and actual joints, robot and safety mode, runtime state, speed scaling, tool
-/// accelerometer and the servo program's echo (host times and sequence are the driver's).
-/// `payload` is the package's payload, recipe id first. noexcept, no allocation.
-RtdeData decode_ur_output(const RtdeRecipe& recipe, std::span<const std::uint8_t> payload,
+/// Reads a data package of the driver's output recipe (ur_output_recipe(), confirmed by
+/// parse_rtde_setup_reply() under the id `recipe_id`) into the feedback fields of `state`:
+/// controller time, target and actual joints, robot and safety mode, runtime state, speed
+/// scaling, tool accelerometer and the servo program's echo (host times and sequence are the
+/// driver's). `payload` is the package's payload, recipe id first. noexcept, no allocation.
+RtdeData decode_ur_output(std::uint8_t recipe_id, std::span<const std::uint8_t> payload,
                           RobotState& state) noexcept;
 
 /// Robot series: e-Series (and UR-Series) run the control loop and RTDE at 500 Hz, CB3 at
@@ -276,10 +278,14 @@ struct UrConfig {
   void validate() const;
 };
 
-/// The output recipe the driver requests.
-std::vector<std::string> ur_output_names(const UrRegisters& registers);
-/// The input recipe the driver requests.
-std::vector<std::string> ur_input_names(const UrRegisters& registers);
+/// The output recipe the driver requests (id 0 until the controller assigns one): timestamp
+/// DOUBLE, target_q and actual_q VECTOR6D, robot_mode and safety_mode INT32, runtime_state
+/// UINT32, target_speed_fraction DOUBLE, actual_tool_accelerometer VECTOR3D and the servo
+/// program's echo output_int_register_<int_base> INT32.
+RtdeRecipe ur_output_recipe(const UrRegisters& registers);
+/// The input recipe the driver requests: input_double_register_<double_base> … +5 DOUBLE (the
+/// joints), input_int_register_<int_base> and <int_base + 1> INT32 (counter and mode).
+RtdeRecipe ur_input_recipe(const UrRegisters& registers);
 
 /// A Universal Robots driver.
 std::unique_ptr<RobotDriver> make_ur_driver(const UrConfig& config);
