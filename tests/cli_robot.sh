@@ -193,6 +193,9 @@ rows=$(($(wc -l <"$tmp/rec.csv") - 1))
 printf 'unix_time_s,acc_x,acc_y,acc_z\n1,0,0,9.8\n2,0,0,9.8\n' >"$tmp/acc.csv"
 expect_code 3 "accelerometer that does not overlap" -- record --from-log "$tmp/rec.csv" --accel "$tmp/acc.csv"
 expect_in "$tmp/err" "does not overlap" "overlap named"
+expect_code 2 "accelerometer offset nan" -- record --from-log "$tmp/rec.csv" --accel "$tmp/acc.csv" \
+  --accel-offset-s nan
+expect_in "$tmp/err" "offset nan" "offset named"
 expect_code 2 "from-log without accel" -- record --from-log "$tmp/rec.csv"
 expect_code 2 "record without a robot" -- record --duration-s 1
 

@@ -451,6 +451,26 @@ TEST(FeedbackLog, AlignsAnExternalAccelerometerByTime) {
   EXPECT_LT(worst, 0.0015) << "seed " << seed;  // the mean receive delay (1 ms) plus its scatter
   a.offset_s = 100.0;
   EXPECT_THROW(rio::align_accelerometer(log, acc, a), settle::InvalidData);
+  // Values the clock fit and the interpolation could not keep finite are refused: an offset
+  // that is not a number (--accel-offset-s nan aligned to NaN; fuzz_feedback_log), times beyond
+  // ±1e12 s, joints beyond ±100 rad.
+  for (double bad : {std::nan(""), 1e13}) {
+    a.offset_s = bad;
+    EXPECT_THROW(rio::align_accelerometer(log, acc, a), settle::InvalidArgument) << bad;
+  }
+  a.offset_s = 0.25;
+  settle::CsvTable far = log;
+  far.data[0].back() = 1e308;
+  EXPECT_THROW(rio::align_accelerometer(far, acc, a), settle::InvalidData);
+  far = log;
+  far.data[7].back() = -1e3;
+  try {
+    rio::align_accelerometer(far, acc, a);
+    ADD_FAILURE() << "a joint at -1000 rad was aligned";
+  } catch (const settle::InvalidData& e) {
+    EXPECT_NE(std::string(e.what()).find("q6_cmd: row 500 value -1000"), std::string::npos)
+        << e.what();
+  }
   a.time_column = "nope";
   EXPECT_THROW(rio::align_accelerometer(log, acc, a), settle::InvalidData);
 }

@@ -86,6 +86,22 @@ CsvTable feedback_log_table(std::span<const RobotState> samples) {
 
 namespace {
 
+// The bounds of align_accelerometer()'s input: times and the offset within ±1e12 s (31 700
+// years), joints within ±100 rad (as calibration datasets), so that the clock fit and the
+// interpolation stay finite (a log spanning ±1e308 s aligned to NaN).
+constexpr double kMaxTime_s = 1e12;
+constexpr double kMaxJoint_rad = 100.0;
+
+void check_within(const std::vector<double>& v, double bound, const std::string& what,
+                  const char* unit) {
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (!(std::abs(v[i]) <= bound)) {
+      throw InvalidData(what + ": row " + std::to_string(i + 1) + " value " + format_number(v[i]) +
+                        " is outside ±" + format_number(bound) + " " + unit);
+    }
+  }
+}
+
 void check_increasing(const std::vector<double>& t, const std::string& what) {
   for (std::size_t i = 1; i < t.size(); ++i) {
     if (!(t[i] > t[i - 1])) {
@@ -107,11 +123,18 @@ double interpolate(const std::vector<double>& x, const std::vector<double>& y, d
 }  // namespace
 
 CsvTable align_accelerometer(const CsvTable& log, const CsvTable& accel, const AccelAlignment& a) {
+  if (!(std::abs(a.offset_s) <= kMaxTime_s)) {
+    throw InvalidArgument("accelerometer time offset " + format_number(a.offset_s) +
+                          " s is outside ±" + format_number(kMaxTime_s) + " s");
+  }
   const std::vector<double>& log_t = log.column("time_s");
   const std::vector<double>& log_unix = log.column("unix_time_s");
+  check_within(log_t, kMaxTime_s, log.source + " time_s", "s");
+  check_within(log_unix, kMaxTime_s, log.source + " unix_time_s", "s");
   check_increasing(log_t, log.source + " time_s");
   if (log.rows() < 2) throw InvalidData(log.source + ": fewer than two rows to align to");
   const std::vector<double>& acc_t_raw = accel.column(a.time_column);
+  check_within(acc_t_raw, kMaxTime_s, accel.source + " " + a.time_column, "s");
   check_increasing(acc_t_raw, accel.source + " " + a.time_column);
   std::array<const std::vector<double>*, 3> axes{};
   for (std::size_t i = 0; i < 3; ++i) axes[i] = &accel.column(a.axes[i]);
@@ -146,6 +169,9 @@ CsvTable align_accelerometer(const CsvTable& log, const CsvTable& accel, const A
   std::vector<const std::vector<double>*> joints;
   for (int j = 1; j <= 6; ++j) joints.push_back(&log.column(joint_column(j, "_cmd")));
   for (int j = 1; j <= 6; ++j) joints.push_back(&log.column(joint_column(j, "_actual")));
+  for (std::size_t j = 0; j < joints.size(); ++j) {
+    check_within(*joints[j], kMaxJoint_rad, log.source + " " + out.columns[2 + j], "rad");
+  }
   std::vector<std::size_t> hints(joints.size(), 0);
   std::size_t unix_hint = 0;
   for (std::size_t r = 0; r < accel.rows(); ++r) {

@@ -60,7 +60,9 @@ struct AccelAlignment {
 /// One row per accelerometer sample inside the log's time span: time_s (on the log's
 /// controller clock), unix_time_s, q1_cmd … q6_cmd and q1_actual … q6_actual linearly interpolated
 /// from the log, and acc_x, acc_y, acc_z from the accelerometer. Throws InvalidData naming the file
-/// and column for a missing column, times that do not increase or records that do not overlap.
+/// and column for a missing column, times that do not increase, times beyond ±1e12 s or joints
+/// beyond ±100 rad (the row named), or records that do not overlap; InvalidArgument for an
+/// offset that is not a number within ±1e12 s.
 CsvTable align_accelerometer(const CsvTable& log, const CsvTable& accel,
                              const AccelAlignment& alignment);
 
