@@ -24,7 +24,7 @@ CC=$cc CXX=$cxx cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DSETTLE_SANIT
   -DSETTLE_BUILD_PYTHON=OFF -DSETTLE_BUILD_BENCH=OFF \
   -DSETTLE_FUZZ_SECONDS="${SETTLE_FUZZ_SECONDS:-5}" >/dev/null
 fuzz_targets=(fuzz_trajectory_csv fuzz_identify fuzz_pose_model fuzz_robot_description
-              fuzz_design fuzz_streaming)
+              fuzz_design fuzz_streaming fuzz_dobot fuzz_ur fuzz_feedback_log)
 if [ "${SETTLE_SANITIZE_ALL:-0}" = 1 ]; then
   cmake --build "$build" -j "$jobs"
 else

@@ -11,7 +11,8 @@ shift || true
 build=${SETTLE_CLANG_BUILD:-build-clang}
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=(fuzz_trajectory_csv fuzz_identify fuzz_pose_model
-                                      fuzz_robot_description fuzz_design fuzz_streaming)
+                                      fuzz_robot_description fuzz_design fuzz_streaming
+                                      fuzz_dobot fuzz_ur fuzz_feedback_log)
 bash scripts/check_clang.sh build >/dev/null
 export ASAN_OPTIONS=abort_on_error=1:detect_leaks=1
 export UBSAN_OPTIONS=abort_on_error=1:print_stacktrace=1:halt_on_error=1
