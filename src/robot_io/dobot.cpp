@@ -192,10 +192,9 @@ DobotReply parse_dobot_reply(std::string_view text, std::string_view source) {
   const std::size_t comma = t.find(',');
   if (comma == std::string::npos) throw bad("has no comma after the ErrorID");
   DobotReply reply;
-  const std::string id = trim(std::string_view(t).substr(0, comma));
-  const auto [ptr, ec] = std::from_chars(id.data(), id.data() + id.size(), reply.error_id);
-  if (id.empty() || ec != std::errc() || ptr != id.data() + id.size()) {
-    throw bad("does not start with an integer ErrorID");
+  // The streaming path's reader, so that both read every reply alike.
+  if (!dobot_reply_error_id(t, reply.error_id)) {
+    throw bad("does not start with an integer ErrorID and its comma");
   }
   const std::size_t open = t.find('{', comma);
   if (open == std::string::npos ||
@@ -223,6 +222,14 @@ DobotReply parse_dobot_reply(std::string_view text, std::string_view source) {
   }
   reply.command = rest;
   return reply;
+}
+
+bool dobot_reply_error_id(std::string_view reply, int& error_id) noexcept {
+  std::size_t i = 0;
+  while (i < reply.size() && std::isspace(static_cast<unsigned char>(reply[i]))) ++i;
+  const char* end = reply.data() + reply.size();
+  const auto [ptr, ec] = std::from_chars(reply.data() + i, end, error_id);
+  return ec == std::errc() && ptr < end && *ptr == ',';
 }
 
 std::string dobot_error_name(int id) {
@@ -253,7 +260,9 @@ std::string dobot_error_name(int id) {
       break;
   }
   if (id > 0) return "controller alarm " + std::to_string(id);
-  const int family = -id / 10000, k = -id % 10000;
+  // In 64 bits: −INT_MIN does not fit an int.
+  const long long code = -static_cast<long long>(id);
+  const long long family = code / 10000, k = code % 10000;
   switch (family) {
     case 3:
       return "parameter " + std::to_string(k) + " has the wrong type";
@@ -550,12 +559,8 @@ class DobotDriver final : public RobotDriver {
       const void* semicolon = std::memchr(begin, ';', c.buffer.size());
       if (semicolon == nullptr) break;
       const std::size_t length = static_cast<const char*>(semicolon) - begin + 1;
-      // The ErrorID is everything up to the first comma; parse it without allocating.
-      std::size_t i = 0;
-      while (i < length && std::isspace(static_cast<unsigned char>(begin[i]))) ++i;
       int id = 0;
-      const auto [ptr, ec] = std::from_chars(begin + i, begin + length, id);
-      if (ec != std::errc() || ptr >= begin + length || *ptr != ',') {
+      if (!dobot_reply_error_id({begin, length}, id)) {
         fault_.set(FaultKind::protocol,
                    "Dobot %s %s:%d: a reply that does not start with an ErrorID: '%.*s'",
                    c.name.c_str(), config_.host.c_str(), c.port,

@@ -138,9 +138,13 @@ int RtdeRecipe::index_of(std::string_view name) const {
 }
 
 RtdeRecipe parse_rtde_setup_reply(std::span<const std::uint8_t> payload,
-                                  const std::vector<std::string>& names, std::string_view what) {
+                                  const RtdeRecipe& requested, std::string_view what) {
   if (payload.empty()) {
     throw RobotError(FaultKind::protocol, std::string(what) + ": empty recipe setup reply");
+  }
+  const std::vector<std::string>& names = requested.names;
+  if (requested.types.size() != names.size()) {
+    throw InvalidArgument(std::string(what) + ": the requested recipe needs a type per field");
   }
   RtdeRecipe recipe;
   recipe.id = payload[0];
@@ -170,9 +174,68 @@ RtdeRecipe parse_rtde_setup_reply(std::span<const std::uint8_t> payload,
       throw RobotError(FaultKind::protocol, std::string(what) + ": field '" + names[i] +
                                                 "' has an unknown type '" + types[i] + "'");
     }
+    if (t != requested.types[i]) {
+      throw RobotError(FaultKind::protocol, std::string(what) + ": field '" + names[i] + "' is " +
+                                                types[i] + ", settle reads it as " +
+                                                std::string(to_string(requested.types[i])));
+    }
     recipe.types.push_back(t);
   }
   return recipe;
+}
+
+RtdeFraming next_rtde_package(std::span<const std::uint8_t> bytes, RtdePackage& package) noexcept {
+  if (bytes.size() < kRtdeHeaderSize) return RtdeFraming::incomplete;
+  const std::uint16_t size = get_be16(bytes.data());
+  if (size < kRtdeHeaderSize) return RtdeFraming::malformed;
+  if (bytes.size() < size) return RtdeFraming::incomplete;
+  package.type = static_cast<RtdeType>(bytes[2]);
+  package.payload = bytes.subspan(kRtdeHeaderSize, size - kRtdeHeaderSize);
+  package.size = size;
+  return RtdeFraming::complete;
+}
+
+std::string_view rtde_text_message(std::span<const std::uint8_t> payload) noexcept {
+  if (payload.empty()) return {};
+  const std::size_t length = std::min<std::size_t>(payload[0], payload.size() - 1);
+  return {reinterpret_cast<const char*>(payload.data()) + 1, length};
+}
+
+namespace {
+
+// The types of ur_output_recipe()'s fields, in order.
+constexpr std::array<RtdeFieldType, 9> kOutputTypes{
+    RtdeFieldType::double_, RtdeFieldType::vector6d, RtdeFieldType::vector6d,
+    RtdeFieldType::int32,   RtdeFieldType::int32,    RtdeFieldType::uint32,
+    RtdeFieldType::double_, RtdeFieldType::vector3d, RtdeFieldType::int32};
+
+}  // namespace
+
+RtdeData decode_ur_output(std::uint8_t recipe_id, std::span<const std::uint8_t> payload,
+                          RobotState& s) noexcept {
+  if (payload.empty() || payload[0] != recipe_id) return RtdeData::other_recipe;
+  std::size_t size = 0;
+  for (RtdeFieldType t : kOutputTypes) size += rtde_field_size(t);
+  if (payload.size() - 1 != size) return RtdeData::wrong_size;
+  // Field i starts after the fields before it.
+  std::array<const std::uint8_t*, kOutputTypes.size()> field{};
+  const std::uint8_t* at = payload.data() + 1;
+  for (std::size_t i = 0; i < field.size(); ++i) {
+    field[i] = at;
+    at += rtde_field_size(kOutputTypes[i]);
+  }
+  s.controller_time_s = get_be_double(field[0]);
+  for (std::size_t j = 0; j < kJointCount; ++j) {
+    s.target_q_rad[j] = get_be_double(field[1] + 8 * j);
+    s.actual_q_rad[j] = get_be_double(field[2] + 8 * j);
+  }
+  s.robot_mode = static_cast<std::int32_t>(get_be32(field[3]));
+  s.safety_mode = static_cast<std::int32_t>(get_be32(field[4]));
+  s.program_state = static_cast<int>(get_be32(field[5]));
+  s.speed_scaling = get_be_double(field[6]);
+  for (std::size_t a = 0; a < 3; ++a) s.tool_acc[a] = get_be_double(field[7] + 8 * a);
+  s.echo = static_cast<std::int32_t>(get_be32(field[8]));
+  return RtdeData::decoded;
 }
 
 std::string_view to_string(UrSeries series) {
@@ -304,25 +367,32 @@ void UrConfig::validate() const {
   if (!(watchdog_s > 0.0)) throw InvalidArgument("UR servo program watchdog must be > 0 s");
 }
 
-std::vector<std::string> ur_output_names(const UrRegisters& r) {
-  return {"timestamp",
-          "target_q",
-          "actual_q",
-          "robot_mode",
-          "safety_mode",
-          "runtime_state",
-          "target_speed_fraction",
-          "actual_tool_accelerometer",
-          "output_int_register_" + std::to_string(r.int_base)};
+RtdeRecipe ur_output_recipe(const UrRegisters& r) {
+  RtdeRecipe recipe;
+  recipe.names = {"timestamp",
+                  "target_q",
+                  "actual_q",
+                  "robot_mode",
+                  "safety_mode",
+                  "runtime_state",
+                  "target_speed_fraction",
+                  "actual_tool_accelerometer",
+                  "output_int_register_" + std::to_string(r.int_base)};
+  recipe.types.assign(kOutputTypes.begin(), kOutputTypes.end());
+  return recipe;
 }
 
-std::vector<std::string> ur_input_names(const UrRegisters& r) {
-  std::vector<std::string> names;
-  for (int i = 0; i < 6; ++i)
-    names.push_back("input_double_register_" + std::to_string(r.double_base + i));
-  names.push_back("input_int_register_" + std::to_string(r.int_base));
-  names.push_back("input_int_register_" + std::to_string(r.int_base + 1));
-  return names;
+RtdeRecipe ur_input_recipe(const UrRegisters& r) {
+  RtdeRecipe recipe;
+  for (int i = 0; i < 6; ++i) {
+    recipe.names.push_back("input_double_register_" + std::to_string(r.double_base + i));
+    recipe.types.push_back(RtdeFieldType::double_);
+  }
+  for (int i = 0; i < 2; ++i) {
+    recipe.names.push_back("input_int_register_" + std::to_string(r.int_base + i));
+    recipe.types.push_back(RtdeFieldType::int32);
+  }
+  return recipe;
 }
 
 namespace {
@@ -373,17 +443,17 @@ class UrDriver final : public RobotDriver {
     }
     std::vector<std::uint8_t> payload(8);
     put_be_double(payload.data(), config_.rate_hz());
-    const std::vector<std::string> outputs = ur_output_names(registers_);
+    const RtdeRecipe outputs = ur_output_recipe(registers_);
     std::string joined;
-    for (const std::string& n : outputs) joined += (joined.empty() ? "" : ",") + n;
+    for (const std::string& n : outputs.names) joined += (joined.empty() ? "" : ",") + n;
     payload.insert(payload.end(), joined.begin(), joined.end());
     output_ = parse_rtde_setup_reply(exchange(RtdeType::setup_outputs, payload), outputs,
                                      where() + " output setup");
-    output_offsets_ = output_.offsets();
+    output_size_ = output_.data_size();
     if (!config_.monitor_only) {
-      const std::vector<std::string> inputs = ur_input_names(registers_);
+      const RtdeRecipe inputs = ur_input_recipe(registers_);
       joined.clear();
-      for (const std::string& n : inputs) joined += (joined.empty() ? "" : ",") + n;
+      for (const std::string& n : inputs.names) joined += (joined.empty() ? "" : ",") + n;
       input_ = parse_rtde_setup_reply(
           exchange(RtdeType::setup_inputs,
                    std::span(reinterpret_cast<const std::uint8_t*>(joined.data()), joined.size())),
@@ -418,23 +488,22 @@ class UrDriver final : public RobotDriver {
                  "UR RTDE interface: a package larger than the receive buffer");
     }
     int count = 0;
-    while (buffer_.size() >= kRtdeHeaderSize && !fault_.is_set()) {
-      const std::uint8_t* p = buffer_.data();
-      const std::uint16_t size = get_be16(p);
-      if (size < kRtdeHeaderSize) {
+    RtdePackage package;
+    while (!fault_.is_set()) {
+      const RtdeFraming framing = next_rtde_package({buffer_.data(), buffer_.size()}, package);
+      if (framing == RtdeFraming::incomplete) break;
+      if (framing == RtdeFraming::malformed) {
         fault_.set(FaultKind::malformed_packet,
                    "UR RTDE interface: a package with size field %u (< 3)",
-                   static_cast<unsigned>(size));
+                   static_cast<unsigned>(get_be16(buffer_.data())));
         break;
       }
-      if (buffer_.size() < size) break;
-      const auto type = static_cast<RtdeType>(p[2]);
-      if (type == RtdeType::data_package) {
-        decode_data(p + kRtdeHeaderSize, size - kRtdeHeaderSize, sink, count);
-      } else if (type == RtdeType::text_message && size > kRtdeHeaderSize) {
-        remember_text(p + kRtdeHeaderSize, size - kRtdeHeaderSize);
+      if (package.type == RtdeType::data_package) {
+        decode_data(package.payload, sink, count);
+      } else if (package.type == RtdeType::text_message) {
+        remember_text(package.payload);
       }
-      buffer_.consume(size);
+      buffer_.consume(package.size);
     }
     return count;
   }
@@ -609,27 +678,29 @@ class UrDriver final : public RobotDriver {
 
   // Sends a control package and waits for the reply of the same type (setup only).
   std::vector<std::uint8_t> exchange(RtdeType type, std::span<const std::uint8_t> payload) {
-    std::vector<std::uint8_t> package;
-    append_rtde_package(package, type, payload);
-    if (rtde_.send_all(package.data(), package.size(), timeout_s_) != SendResult::ok) {
+    std::vector<std::uint8_t> request;
+    append_rtde_package(request, type, payload);
+    if (rtde_.send_all(request.data(), request.size(), timeout_s_) != SendResult::ok) {
       throw RobotError(FaultKind::connection_lost, where() + ": could not send the '" +
                                                        std::string(1, static_cast<char>(type)) +
                                                        "' request");
     }
     const double end = monotonic_s() + timeout_s_;
+    RtdePackage package;
     while (true) {
-      while (buffer_.size() >= kRtdeHeaderSize) {
-        const std::uint16_t size = get_be16(buffer_.data());
-        if (size < kRtdeHeaderSize) {
-          throw RobotError(FaultKind::malformed_packet,
-                           where() + ": a package with size field " + std::to_string(size));
+      while (true) {
+        const RtdeFraming framing = next_rtde_package({buffer_.data(), buffer_.size()}, package);
+        if (framing == RtdeFraming::incomplete) break;
+        if (framing == RtdeFraming::malformed) {
+          throw RobotError(
+              FaultKind::malformed_packet,
+              where() + ": a package with size field " + std::to_string(get_be16(buffer_.data())));
         }
-        if (buffer_.size() < size) break;
-        const auto got = static_cast<RtdeType>(buffer_.data()[2]);
-        std::vector<std::uint8_t> body(buffer_.data() + kRtdeHeaderSize, buffer_.data() + size);
-        buffer_.consume(size);
+        const RtdeType got = package.type;
+        std::vector<std::uint8_t> body(package.payload.begin(), package.payload.end());
+        buffer_.consume(package.size);
         if (got == type) return body;
-        if (got == RtdeType::text_message && !body.empty()) remember_text(body.data(), body.size());
+        if (got == RtdeType::text_message) remember_text(body);
       }
       const double left = end - monotonic_s();
       if (left <= 0.0) {
@@ -645,38 +716,26 @@ class UrDriver final : public RobotDriver {
     }
   }
 
-  void remember_text(const std::uint8_t* p, std::size_t size) noexcept {
-    const std::size_t length = std::min<std::size_t>(p[0], size - 1);
-    const std::size_t n = std::min(length, last_text_.size() - 1);
-    std::memcpy(last_text_.data(), p + 1, n);
+  void remember_text(std::span<const std::uint8_t> payload) noexcept {
+    if (payload.empty()) return;
+    const std::string_view text = rtde_text_message(payload);
+    const std::size_t n = std::min(text.size(), last_text_.size() - 1);
+    std::memcpy(last_text_.data(), text.data(), n);
     last_text_[n] = '\0';
   }
 
-  void decode_data(const std::uint8_t* p, std::size_t size, FeedbackSink* sink,
-                   int& count) noexcept {
-    if (size < 1 || p[0] != output_.id) return;  // not our output recipe
-    if (size - 1 != output_.data_size()) {
+  void decode_data(std::span<const std::uint8_t> payload, FeedbackSink* sink, int& count) noexcept {
+    RobotState& s = state_;
+    const RtdeData result = decode_ur_output(output_.id, payload, s);
+    if (result == RtdeData::other_recipe) return;
+    if (result == RtdeData::wrong_size) {
       fault_.set(FaultKind::malformed_packet,
                  "UR RTDE interface %s:%d: a data package of %zu bytes for a recipe of %zu",
-                 config_.host.c_str(), config_.rtde_port, size - 1, output_.data_size());
+                 config_.host.c_str(), config_.rtde_port, payload.size() - 1, output_size_);
       return;
     }
-    const std::uint8_t* d = p + 1;
-    RobotState& s = state_;
     s.host_time_s = monotonic_s();
     s.unix_time_s = unix_time_s();
-    const std::size_t* o = output_offsets_.data();
-    s.controller_time_s = get_be_double(d + o[0]);
-    for (std::size_t j = 0; j < kJointCount; ++j) {
-      s.target_q_rad[j] = get_be_double(d + o[1] + 8 * j);
-      s.actual_q_rad[j] = get_be_double(d + o[2] + 8 * j);
-    }
-    s.robot_mode = static_cast<std::int32_t>(get_be32(d + o[3]));
-    s.safety_mode = static_cast<std::int32_t>(get_be32(d + o[4]));
-    s.program_state = static_cast<int>(get_be32(d + o[5]));
-    s.speed_scaling = get_be_double(d + o[6]);
-    for (std::size_t a = 0; a < 3; ++a) s.tool_acc[a] = get_be_double(d + o[7] + 8 * a);
-    s.echo = static_cast<std::int32_t>(get_be32(d + o[8]));
     counter_at_feedback_ = counter_;
     ++s.sequence;
     ++count;
@@ -715,7 +774,7 @@ class UrDriver final : public RobotDriver {
   Socket rtde_;
   ReceiveBuffer buffer_{1 << 16};
   RtdeRecipe output_, input_;
-  std::vector<std::size_t> output_offsets_;
+  std::size_t output_size_ = 0;
   RobotState state_;
   Fault fault_;
   std::int64_t counter_ = 0;

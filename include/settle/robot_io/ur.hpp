@@ -100,11 +100,59 @@ struct RtdeRecipe {
   friend bool operator==(const RtdeRecipe&, const RtdeRecipe&) = default;
 };
 
-/// Parses a setup reply payload (uint8 id, comma-separated types) for the requested `names`.
-/// Throws RobotError(protocol) naming the field for NOT_FOUND, IN_USE, an unknown type or a
-/// count that does not match.
+/// Parses a setup reply payload (uint8 id, comma-separated types) for the `requested` recipe
+/// (its names, and the types settle reads or writes them as): the recipe with the
+/// controller's id. Throws RobotError(protocol) naming the field for NOT_FOUND, IN_USE, an
+/// unknown type or one other than requested (a package laid out otherwise would be misread),
+/// or a count that does not match.
 RtdeRecipe parse_rtde_setup_reply(std::span<const std::uint8_t> payload,
-                                  const std::vector<std::string>& names, std::string_view what);
+                                  const RtdeRecipe& requested, std::string_view what);
+
+/// How the front of a received RTDE byte stream frames (next_rtde_package()).
+enum class RtdeFraming {
+  /// A whole package is there.
+  complete,
+  /// More bytes are needed: fewer than the header, or than its size field counts.
+  incomplete,
+  /// A size field below the header's 3 bytes: the stream cannot be framed any further.
+  malformed,
+};
+
+/// A package at the front of a byte stream.
+struct RtdePackage {
+  /// Its type byte (any value: readers skip the types they do not use).
+  RtdeType type{};
+  /// The bytes after the header.
+  std::span<const std::uint8_t> payload;
+  /// Header and payload: the bytes the package takes [bytes].
+  std::size_t size = 0;
+};
+
+/// Frames the package at the front of `bytes`, setting `package` when it is complete. noexcept,
+/// no allocation.
+RtdeFraming next_rtde_package(std::span<const std::uint8_t> bytes, RtdePackage& package) noexcept;
+
+/// The message of a text message's payload (v2: uint8 length, message, uint8 length, source,
+/// uint8 level), cut where the payload ends; empty for an empty payload. noexcept.
+std::string_view rtde_text_message(std::span<const std::uint8_t> payload) noexcept;
+
+/// What decode_ur_output() made of a data package.
+enum class RtdeData {
+  /// The package's fields are in the state.
+  decoded,
+  /// Another recipe's package (its id is not the recipe's): nothing read.
+  other_recipe,
+  /// The recipe's id, but not its size: nothing read (a malformed package).
+  wrong_size,
+};
+
+/// Reads a data package of the driver's output recipe (ur_output_recipe(), confirmed by
+/// parse_rtde_setup_reply() under the id `recipe_id`) into the feedback fields of `state`:
+/// controller time, target and actual joints, robot and safety mode, runtime state, speed
+/// scaling, tool accelerometer and the servo program's echo (host times and sequence are the
+/// driver's). `payload` is the package's payload, recipe id first. noexcept, no allocation.
+RtdeData decode_ur_output(std::uint8_t recipe_id, std::span<const std::uint8_t> payload,
+                          RobotState& state) noexcept;
 
 /// Robot series: e-Series (and UR-Series) run the control loop and RTDE at 500 Hz, CB3 at
 /// 125 Hz.
@@ -230,10 +278,14 @@ struct UrConfig {
   void validate() const;
 };
 
-/// The output recipe the driver requests.
-std::vector<std::string> ur_output_names(const UrRegisters& registers);
-/// The input recipe the driver requests.
-std::vector<std::string> ur_input_names(const UrRegisters& registers);
+/// The output recipe the driver requests (id 0 until the controller assigns one): timestamp
+/// DOUBLE, target_q and actual_q VECTOR6D, robot_mode and safety_mode INT32, runtime_state
+/// UINT32, target_speed_fraction DOUBLE, actual_tool_accelerometer VECTOR3D and the servo
+/// program's echo output_int_register_<int_base> INT32.
+RtdeRecipe ur_output_recipe(const UrRegisters& registers);
+/// The input recipe the driver requests: input_double_register_<double_base> … +5 DOUBLE (the
+/// joints), input_int_register_<int_base> and <int_base + 1> INT32 (counter and mode).
+RtdeRecipe ur_input_recipe(const UrRegisters& registers);
 
 /// A Universal Robots driver.
 std::unique_ptr<RobotDriver> make_ur_driver(const UrConfig& config);
