@@ -17,6 +17,14 @@
 
 namespace settle::detail {
 
+/// The median (the upper middle value for an even count) of `v`; 0 for none.
+inline double median_of(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
 // One damped oscillation of the internal model, e^{−σ τ} (a cos ωτ + b sin ωτ), with σ [1/s]
 // the decay rate ζω_n, ω [rad/s] the damped angular frequency and τ [s] the time since the
 // reference instant. Equivalently Re(C e^{λτ}) with C = a − ib and λ = −σ + iω.

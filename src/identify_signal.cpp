@@ -31,13 +31,6 @@ double bessel_i0(double x) {
   return sum;
 }
 
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
 // |windowed FFT|² of the mean-removed samples, zero-padded to `pad` times the next power of
 // two; also returns Σw² for the noise normalisation. The window is a Hann window, or with
 // `decay` its right half (full weight at the start, zero at the end): a free decay tapers

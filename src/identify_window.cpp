@@ -19,12 +19,6 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-double median_of(std::vector<double> v) {
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
 // Median of at most 4097 evenly spread samples: as robust as the full median for an offset
 // or a typical interval, without sorting a 26.667 kHz record.
 double sampled_median(std::span<const double> x) {

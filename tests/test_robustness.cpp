@@ -24,7 +24,7 @@ TEST(Robustness, ResidualAtTenPercentError) {
     const Mode off{6.0 * (1 + e), 0.05};
     EXPECT_NEAR(residual_vibration(zv(m), off), 0.15, 0.02) << e;
     EXPECT_NEAR(residual_vibration(zvd(m), off), 0.02, 0.01) << e;
-    EXPECT_LE(residual_vibration(ei(m, 0.05), off), 0.05) << e;
+    EXPECT_LE(residual_vibration(ei(m, 0.05), off), 0.03) << e;
   }
 }
 
