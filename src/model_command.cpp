@@ -389,6 +389,79 @@ ModelCommand model_command(const Robot& model, const JointTrajectory& plan_in,
   return out;
 }
 
+PhysicsModelCommand model_command(const PhysicsPoseModel& model, const JointTrajectory& plan,
+                                  double payload_kg, const PhysicsCommandOptions& options) {
+  if (options.vtol) {
+    if (!options.shaper) {
+      throw InvalidArgument(
+          "--vtol sets the tolerance of the --shaper put on top of the model "
+          "command; give --shaper (ei, ei2, ei3 or si) or drop it");
+    }
+    const ShaperKind k = *options.shaper;
+    if (k != ShaperKind::ei && k != ShaperKind::ei2 && k != ShaperKind::ei3 &&
+        k != ShaperKind::si) {
+      throw InvalidArgument("--vtol applies to ei, ei2, ei3 and si; " + std::string(to_string(k)) +
+                            " has no tolerance to set");
+    }
+  }
+  if (!std::isfinite(payload_kg) || payload_kg < 0.0) {
+    throw InvalidArgument("--payload-kg " + format_number(payload_kg) +
+                          " must be a finite mass >= 0 [kg]");
+  }
+  if (plan.joints() != kPoseJointCount) {
+    throw InvalidData(options.plan_name + ": the trajectory has " + std::to_string(plan.joints()) +
+                      " joints; the physics model's robot has 6");
+  }
+  // The model is trusted where it was calibrated: every pose of the plan and the payload must
+  // lie inside the training range of the inputs the calibration varied.
+  const TrainingRange& range = model.training_range();
+  auto outside = [&](std::size_t input_index, double value, const std::string& what) {
+    const InputRange& r = range.inputs[input_index];
+    if (!r.varied) return;
+    const double slack = 1e-6 * std::max(1.0, std::abs(r.max - r.min));
+    if (value < r.min - slack || value > r.max + slack) {
+      throw InvalidData(what + " " + format_number(value) + " is outside the model's calibrated " +
+                        "range [" + format_number(r.min) + ", " + format_number(r.max) + "]");
+    }
+  };
+  outside(kPoseJointCount, payload_kg, "--payload-kg");
+  for (std::size_t k = 0; k < plan.samples(); ++k) {
+    for (std::size_t j = 0; j < kPoseJointCount; ++j) {
+      outside(j, plan.positions_rad[j][k],
+              options.plan_name + " sample " + std::to_string(k + 1) + " joint " +
+                  plan.joint_names[j] + " [rad]");
+    }
+  }
+  const RobotDescription fitted = model.fitted_description();
+  const Robot robot(fitted, default_payload(fitted, payload_kg));
+  PhysicsModelCommand out;
+  ModelCommandOptions& o = out.options;
+  o.controller = controller_from(model.servo, options.command_rate_hz);
+  if (options.servo_bandwidth_hz) o.controller.servo_bandwidth_hz = *options.servo_bandwidth_hz;
+  o.smoothing_s = options.smoothing_s;
+  if (options.shaper) {
+    // A robust shaper on top, for the modes the model predicts at the final pose.
+    JointPose pose{};
+    for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = plan.positions_rad[j].back();
+    DesignRequest r;
+    r.kind = *options.shaper;
+    if (options.vtol) r.vtol = *options.vtol;
+    for (const ModePrediction& p : model.predict_modes(pose, payload_kg, 2))
+      r.modes.push_back(p.mode());
+    r.sample_rate_hz = o.controller.command_rate_hz;
+    o.shaper = design(r);
+  }
+  // Velocity limits: the description's motor speeds.
+  o.limits.velocity_rad_s.clear();
+  for (const JointLimit& l : robot.limits()) {
+    o.limits.velocity_rad_s.push_back(l.max_speed_rad_s);
+    o.limits.acceleration_rad_s2.push_back(1e9);
+    o.limits.jerk_rad_s3.push_back(1e12);
+  }
+  out.result = model_command(robot, plan, o);
+  return out;
+}
+
 ModelCommandStream::ModelCommandStream(const Robot& model, ModelCommandOptions options,
                                        std::span<const double> start_rad)
     : model_(model), options_(std::move(options)) {

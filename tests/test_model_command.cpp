@@ -237,6 +237,99 @@ std::filesystem::path generated_arm(std::uint64_t seed) {
 
 }  // namespace
 
+TEST(ModelCommand, FromAPhysicsModelAsTheCliGeneratesIt) {
+  // A physics model fitted to the plain CR16's modal truth (every fourth pose of the coarse
+  // grid at 0, 8 and 16 kg), and a move between two of its calibration poses.
+  const RobotDescription d = cr16_plain();
+  const auto poses = plan_calibration_poses(d, CalibrationGrid::coarse);
+  CalibrationDataset data;
+  for (double m : {0.0, 8.0, 16.0}) {
+    const Robot truth(d, default_payload(d, m));
+    for (std::size_t i = 0; i < poses.size(); i += 4) {
+      CalibrationSample s;
+      std::copy(poses[i].begin(), poses[i].end(), s.pose_rad.begin());
+      s.payload_kg = m;
+      const ElasticMode mode = truth.modes(poses[i]).modes[0];
+      s.frequency_hz = mode.frequency_hz;
+      s.damping_ratio = mode.damping_ratio;
+      s.frequency_std_hz = 0.003 * s.frequency_hz;
+      s.damping_std = 0.08 * s.damping_ratio;
+      s.quality = 0.99;
+      data.samples.push_back(s);
+    }
+  }
+  PhysicsFitOptions fo;
+  fo.threads = 2;
+  const PhysicsPoseModel model = fit_physics(data, d, "cr16", fo);
+  const RobotDescription fitted = model.fitted_description();
+  const Robot robot(fitted, default_payload(fitted, 8.0));
+  const JointTrajectory plan = plan_move(poses.front(), poses.back(), motion_limits(robot, 0.5));
+
+  // The robot, controller and limits are the fitted model's; the setpoints are model_command()'s.
+  PhysicsCommandOptions po;
+  po.command_rate_hz = 250.0;
+  po.servo_bandwidth_hz = 12.0;
+  const PhysicsModelCommand run = model_command(model, plan, 8.0, po);
+  EXPECT_EQ(run.options.controller, (ControllerModel{250.0, CommandInterpolation::linear, 12.0}));
+  EXPECT_EQ(run.options.smoothing_s, po.smoothing_s);
+  EXPECT_FALSE(run.options.shaper.has_value());
+  ASSERT_EQ(run.options.limits.velocity_rad_s.size(), 6u);
+  for (std::size_t j = 0; j < 6; ++j)
+    EXPECT_EQ(run.options.limits.velocity_rad_s[j], robot.limits()[j].max_speed_rad_s);
+  EXPECT_EQ(run.result, model_command(robot, plan, run.options));
+
+  // The shaper on top: designed on the command grid for the two modes predicted at the end.
+  po.shaper = ShaperKind::ei;
+  po.vtol = 0.03;
+  const PhysicsModelCommand top = model_command(model, plan, 8.0, po);
+  ASSERT_TRUE(top.options.shaper.has_value());
+  JointPose end{};
+  for (std::size_t j = 0; j < 6; ++j) end[j] = plan.positions_rad[j].back();
+  DesignRequest r;
+  r.kind = ShaperKind::ei;
+  r.vtol = 0.03;
+  for (const ModePrediction& p : model.predict_modes(end, 8.0, 2)) r.modes.push_back(p.mode());
+  r.sample_rate_hz = 250.0;
+  EXPECT_EQ(*top.options.shaper, design(r));
+  EXPECT_GT(top.result.delay_s, run.result.delay_s);
+
+  // What it refuses, with the CLI's messages.
+  auto message = [&](double payload_kg, const JointTrajectory& p, const PhysicsCommandOptions& o) {
+    try {
+      (void)model_command(model, p, payload_kg, o);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  PhysicsCommandOptions named;
+  named.plan_name = "move.csv";
+  EXPECT_EQ(message(-1.0, plan, named), "--payload-kg -1 must be a finite mass >= 0 [kg]");
+  EXPECT_EQ(message(20.0, plan, named),
+            "--payload-kg 20 is outside the model's calibrated range [0, 16]");
+  JointTrajectory beyond = plan;
+  beyond.positions_rad[1].back() += 3.0;
+  EXPECT_NE(message(8.0, beyond, named)
+                .find("move.csv sample " + std::to_string(plan.samples()) + " joint J2 [rad] "),
+            std::string::npos)
+      << message(8.0, beyond, named);
+  const JointTrajectory three =
+      make_trajectory({"a", "b", "c"}, {0.0, 1.0}, {{0.0, 0.1}, {0.0, 0.1}, {0.0, 0.1}});
+  EXPECT_EQ(message(8.0, three, named),
+            "move.csv: the trajectory has 3 joints; the physics model's robot has 6");
+  PhysicsCommandOptions vtol_alone;
+  vtol_alone.vtol = 0.05;
+  EXPECT_NE(message(8.0, plan, vtol_alone).find("give --shaper (ei, ei2, ei3 or si)"),
+            std::string::npos);
+  PhysicsCommandOptions vtol_zv = vtol_alone;
+  vtol_zv.shaper = ShaperKind::zv;
+  EXPECT_EQ(message(8.0, plan, vtol_zv),
+            "--vtol applies to ei, ei2, ei3 and si; zv has no "
+            "tolerance to set");
+  EXPECT_THROW((void)model_command(model, plan, 20.0), InvalidData);
+  EXPECT_THROW((void)model_command(model, plan, -1.0), InvalidArgument);
+}
+
 TEST(ModelCommand, WholePipelineOnAnArmItWasNotDevelopedOn) {
   // Calibrate a generated arm on its twin (drive effects on), fit the physics model from a
   // wrong nominal (the original CR16 description: other masses, centres of mass, stiffness,

@@ -51,15 +51,6 @@ void shape_with_model(const ShapeArgs& a, const CLI::App& cmd) {
         "--allow-extrapolation applies to --method shaper; --method model refuses every pose "
         "and payload outside the model's calibrated range");
   }
-  if (a.shaper.shaper.empty() && a.shaper.vtol) {
-    throw InvalidArgument(
-        "--vtol sets the tolerance of the --shaper put on top of the model "
-        "command; give --shaper (ei, ei2, ei3 or si) or drop it");
-  }
-  if (!std::isfinite(*a.payload_kg) || *a.payload_kg < 0.0) {
-    throw InvalidArgument("--payload-kg " + format_number(*a.payload_kg) +
-                          " must be a finite mass >= 0 [kg]");
-  }
   const PoseModelFile file = read_pose_model(a.model);
   const auto* physics = dynamic_cast<const PhysicsPoseModel*>(file.model.get());
   if (physics == nullptr) {
@@ -68,66 +59,19 @@ void shape_with_model(const ShapeArgs& a, const CLI::App& cmd) {
                       "(settle fit --model physics)");
   }
   const JointTrajectory input = read_trajectory_csv(a.input);
-  const std::string source = a.input == "-" ? "<stdin>" : a.input;
-  if (input.joints() != kPoseJointCount) {
-    throw InvalidData(source + ": the trajectory has " + std::to_string(input.joints()) +
-                      " joints; the physics model's robot has 6");
-  }
-  // The model is trusted where it was calibrated: every pose of the trajectory and the payload
-  // must lie inside the training range of the inputs the calibration varied.
-  const TrainingRange& range = physics->training_range();
-  auto outside = [&](std::size_t input_index, double value, const std::string& what) {
-    const InputRange& r = range.inputs[input_index];
-    if (!r.varied) return;
-    const double slack = 1e-6 * std::max(1.0, std::abs(r.max - r.min));
-    if (value < r.min - slack || value > r.max + slack) {
-      throw InvalidData(what + " " + format_number(value) + " is outside the model's calibrated " +
-                        "range [" + format_number(r.min) + ", " + format_number(r.max) + "]");
-    }
-  };
-  outside(kPoseJointCount, *a.payload_kg, "--payload-kg");
-  for (std::size_t k = 0; k < input.samples(); ++k) {
-    for (std::size_t j = 0; j < kPoseJointCount; ++j) {
-      outside(j, input.positions_rad[j][k],
-              source + " sample " + std::to_string(k + 1) + " joint " + input.joint_names[j] +
-                  " [rad]");
-    }
-  }
-  const RobotDescription fitted = physics->fitted_description();
-  const Robot robot(fitted, default_payload(fitted, *a.payload_kg));
-  ModelCommandOptions o;
-  o.controller = controller_from(physics->servo,
-                                 a.shaper.sample_rate_hz > 0 ? a.shaper.sample_rate_hz : 500.0);
-  if (a.servo_bandwidth_hz) o.controller.servo_bandwidth_hz = *a.servo_bandwidth_hz;
-  o.smoothing_s = a.smoothing_s;
-  std::string log;
-  if (!a.shaper.shaper.empty()) {
-    // A robust shaper on top, for the modes the model predicts at the final pose.
-    JointPose pose{};
-    for (std::size_t j = 0; j < kPoseJointCount; ++j) pose[j] = input.positions_rad[j].back();
-    DesignRequest r = to_design_request([&] {
-      ShaperOptions so = a.shaper;
-      const ModePrediction p = physics->predict(pose, *a.payload_kg);
-      so.frequency_hz = p.frequency_hz;
-      so.damping = format_number(p.damping_ratio);
-      return so;
-    }());
-    r.modes.clear();
-    for (const ModePrediction& p : physics->predict_modes(pose, *a.payload_kg, 2))
-      r.modes.push_back(p.mode());
-    r.sample_rate_hz = o.controller.command_rate_hz;
-    o.shaper = design(r);
-  }
-  // Velocity limits: the description's motor speeds.
-  o.limits.velocity_rad_s.clear();
-  for (const JointLimit& l : robot.limits()) {
-    o.limits.velocity_rad_s.push_back(l.max_speed_rad_s);
-    o.limits.acceleration_rad_s2.push_back(1e9);
-    o.limits.jerk_rad_s3.push_back(1e12);
-  }
-  const ModelCommand mc = model_command(robot, input, o);
+  PhysicsCommandOptions po;
+  if (a.shaper.sample_rate_hz > 0) po.command_rate_hz = a.shaper.sample_rate_hz;
+  po.servo_bandwidth_hz = a.servo_bandwidth_hz;
+  po.smoothing_s = a.smoothing_s;
+  if (!a.shaper.shaper.empty()) po.shaper = parse_shaper_kind(a.shaper.shaper);
+  po.vtol = a.shaper.vtol;
+  po.plan_name = a.input == "-" ? "<stdin>" : a.input;
+  const PhysicsModelCommand run = model_command(*physics, input, *a.payload_kg, po);
+  const ModelCommand& mc = run.result;
+  const ModelCommandOptions& o = run.options;
   write_output(a.output, format_trajectory(mc.command, a.format));
   if (!a.quiet) {
+    std::string log;
     char line[200];
     std::snprintf(line, sizeof line,
                   "settle shape: model command (%s, servo %.3g Hz inverted, smoothing %.3g s%s), "

@@ -36,6 +36,8 @@
 #include <string>
 #include <vector>
 
+#include "settle/design.hpp"
+#include "settle/physics_model.hpp"
 #include "settle/robot.hpp"
 #include "settle/servo.hpp"
 #include "settle/shaper.hpp"
@@ -127,6 +129,54 @@ struct ModelCommand {
 /// the path.
 ModelCommand model_command(const Robot& model, const JointTrajectory& plan,
                            const ModelCommandOptions& options = {});
+
+/// Options of model_command() on a physics pose model: what `settle shape --method model`
+/// takes besides the model, the plan and the payload.
+struct PhysicsCommandOptions {
+  /// Setpoint rate of the controller [Hz] (ControllerModel::command_rate_hz).
+  double command_rate_hz = 500.0;
+  /// Servo bandwidth to invert [Hz]; unset: the model's fitted servo lag
+  /// (PhysicsPoseModel::servo; without one no lag is inverted).
+  std::optional<double> servo_bandwidth_hz;
+  /// Width of the smoothing box of the reference [s] (ModelCommandOptions::smoothing_s).
+  double smoothing_s = 0.01;
+  /// A robust shaper on top: its kind, designed on the command grid for the model's two lowest
+  /// predicted modes at the plan's final pose; unset: none.
+  std::optional<ShaperKind> shaper;
+  /// That shaper's vibration tolerance (ei, ei2, ei3 and si only); unset: the design default.
+  std::optional<double> vtol;
+  /// How the errors name the plan (the CLI gives its file name).
+  std::string plan_name = "the plan";
+  friend bool operator==(const PhysicsCommandOptions&, const PhysicsCommandOptions&) = default;
+};
+
+/// The result of model_command() on a physics pose model.
+struct PhysicsModelCommand {
+  /// The setpoints and their figures.
+  ModelCommand result;
+  /// What they were generated with: the controller (command rate, interpolation and servo
+  /// bandwidth inverted), the smoothing, the shaper on top and the velocity limits.
+  ModelCommandOptions options;
+  friend bool operator==(const PhysicsModelCommand&, const PhysicsModelCommand&) = default;
+};
+
+/// The model command of `plan` (6 joints, taken as the link-side reference) for `model` with
+/// `payload_kg` [kg], as `settle shape --method model` generates it: the robot is the model's
+/// fitted description with default_payload(payload_kg), the controller is controller_from()
+/// the model's servo fit at `options.command_rate_hz` (its bandwidth replaced by
+/// `options.servo_bandwidth_hz` when given), the setpoints are checked against the robot's
+/// motor speeds, and the optional shaper on top is designed for the model's two lowest
+/// predicted modes at the plan's final pose. The model is trusted only where it was
+/// calibrated. Throws InvalidArgument "--payload-kg P must be a finite mass >= 0 [kg]",
+/// "--vtol sets the tolerance of the --shaper put on top of the model command; give --shaper
+/// (ei, ei2, ei3 or si) or drop it" (vtol without a shaper) and "--vtol applies to ei, ei2,
+/// ei3 and si; K has no tolerance to set"; InvalidData "<plan_name>: the trajectory has N
+/// joints; the physics model's robot has 6", "--payload-kg P is outside the model's
+/// calibrated range [LO, HI]" and "<plan_name> sample K joint J [rad] Q is outside the
+/// model's calibrated range [LO, HI]" (K from 1, for every input the calibration varied);
+/// and what design() and model_command() throw.
+PhysicsModelCommand model_command(const PhysicsPoseModel& model, const JointTrajectory& plan,
+                                  double payload_kg, const PhysicsCommandOptions& options = {});
 
 /// The model command in a control loop: each planned segment is inverted when it is queued
 /// (setup: allocates, may throw as model_command()), and step() hands out one setpoint per
