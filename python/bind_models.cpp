@@ -5,6 +5,7 @@
 #include "bind.hpp"
 #include "settle/error.hpp"
 #include "settle/io.hpp"
+#include "settle/model_command.hpp"
 #include "settle/model_io.hpp"
 #include "settle/physics_model.hpp"
 #include "settle/pose_model.hpp"
@@ -226,6 +227,50 @@ void bind_models(py::module_& m) {
       .def_readonly("robot_source", &PhysicsPoseModel::robot_source)
       .def_readonly("iterations", &PhysicsPoseModel::iterations)
       .def("unidentifiable_parameters", &PhysicsPoseModel::unidentifiable_parameters);
+
+  py::class_<PhysicsModelCommand>(m, "ModelCommand",
+                                  "The model command's setpoints (settle shape --method model)")
+      .def_property_readonly("command",
+                             [](const PhysicsModelCommand& c) { return c.result.command; })
+      .def_property_readonly("link_reference",
+                             [](const PhysicsModelCommand& c) { return c.result.link_reference; })
+      .def_property_readonly("delay_s",
+                             [](const PhysicsModelCommand& c) { return c.result.delay_s; })
+      .def_property_readonly(
+          "final_pose_rad",
+          [](const PhysicsModelCommand& c) { return to_array(c.result.final_pose_rad); })
+      .def_property_readonly(
+          "static_compensation_rad",
+          [](const PhysicsModelCommand& c) { return to_array(c.result.static_compensation_rad); })
+      .def_property_readonly("peaks", [](const PhysicsModelCommand& c) { return c.result.peaks; })
+      .def_property_readonly(
+          "command_rate_hz",
+          [](const PhysicsModelCommand& c) { return c.options.controller.command_rate_hz; })
+      .def_property_readonly(
+          "servo_bandwidth_hz",
+          [](const PhysicsModelCommand& c) { return c.options.controller.servo_bandwidth_hz; })
+      .def_property_readonly("shaper",
+                             [](const PhysicsModelCommand& c) { return c.options.shaper; });
+  m.def(
+      "model_command",
+      [](const PhysicsPoseModel& model, const JointTrajectory& plan, double payload_kg,
+         double command_rate_hz, std::optional<double> servo_bandwidth_hz, double smoothing_s,
+         std::optional<std::string> shaper, std::optional<double> vtol) {
+        PhysicsCommandOptions o;
+        o.command_rate_hz = command_rate_hz;
+        o.servo_bandwidth_hz = servo_bandwidth_hz;
+        o.smoothing_s = smoothing_s;
+        if (shaper) o.shaper = parse_shaper_kind(*shaper);
+        o.vtol = vtol;
+        py::gil_scoped_release release;
+        return model_command(model, plan, payload_kg, o);
+      },
+      py::arg("model"), py::arg("plan"), py::arg("payload_kg"), py::arg("command_rate_hz") = 500.0,
+      py::arg("servo_bandwidth_hz") = py::none(), py::arg("smoothing_s") = 0.01,
+      py::arg("shaper") = py::none(), py::arg("vtol") = py::none(),
+      "settle shape --method model: the setpoints that make the physics model's links follow "
+      "the plan (6 joints) and rest at its end with payload_kg, optionally with a robust shaper "
+      "(its kind) on top");
 
   m.def(
       "fit_quadratic",

@@ -337,6 +337,20 @@ void bind_trajectory(py::module_& m) {
   m.def("trajectory_to_ros_json", &trajectory_to_ros_json, py::arg("trajectory"),
         py::arg("indent") = 2);
   m.def("trajectory_to_ros_yaml", &trajectory_to_ros_yaml, py::arg("trajectory"));
+  m.def(
+      "trajectory_to_ros_goal_yaml",
+      [](const JointTrajectory& t, double goal_time_tolerance_s,
+         double goal_position_tolerance_rad) {
+        RosGoalOptions o;
+        o.goal_time_tolerance_s = goal_time_tolerance_s;
+        o.goal_position_tolerance_rad = goal_position_tolerance_rad;
+        return trajectory_to_ros_goal_yaml(t, o);
+      },
+      py::arg("trajectory"), py::kw_only(),
+      py::arg("goal_time_tolerance_s") = RosGoalOptions{}.goal_time_tolerance_s,
+      py::arg("goal_position_tolerance_rad") = RosGoalOptions{}.goal_position_tolerance_rad,
+      "A control_msgs/action/FollowJointTrajectory goal as YAML (settle shape --format "
+      "ros-goal), for ros2 action send_goal");
   m.def("trajectory_to_servoj", &trajectory_to_servoj, py::arg("trajectory"));
 }
 
