@@ -389,21 +389,40 @@ ModelCommand model_command(const Robot& model, const JointTrajectory& plan_in,
   return out;
 }
 
-PhysicsModelCommand model_command(const PhysicsPoseModel& model, const JointTrajectory& plan,
-                                  double payload_kg, const PhysicsCommandOptions& options) {
-  if (options.vtol) {
-    if (!options.shaper) {
+void PhysicsCommandOptions::validate() const {
+  if (vtol) {
+    if (!shaper) {
       throw InvalidArgument(
           "--vtol sets the tolerance of the --shaper put on top of the model "
           "command; give --shaper (ei, ei2, ei3 or si) or drop it");
     }
-    const ShaperKind k = *options.shaper;
+    const ShaperKind k = *shaper;
     if (k != ShaperKind::ei && k != ShaperKind::ei2 && k != ShaperKind::ei3 &&
         k != ShaperKind::si) {
-      throw InvalidArgument("--vtol applies to ei, ei2, ei3 and si; " + std::string(to_string(k)) +
-                            " has no tolerance to set");
+      throw InvalidArgument("--vtol applies to ei, ei2, ei3 and si; " +
+                            std::string(settle::to_string(k)) + " has no tolerance to set");
     }
   }
+}
+
+std::string PhysicsCommandOptions::to_string() const {
+  auto optional = [](const std::optional<double>& v) {
+    return v ? format_number(*v) : std::string("std::nullopt");
+  };
+  return "settle::PhysicsCommandOptions{" + format_number(command_rate_hz) + ", " +
+         optional(servo_bandwidth_hz) + ", " + format_number(smoothing_s) + ", " +
+         (shaper ? "settle::ShaperKind::" + std::string(settle::to_string(*shaper))
+                 : std::string("std::nullopt")) +
+         ", " + optional(vtol) + ", \"" + plan_name + "\"}";
+}
+
+std::string PhysicsModelCommand::to_string() const {
+  return "settle::PhysicsModelCommand{" + result.to_string() + ", " + options.to_string() + "}";
+}
+
+PhysicsModelCommand model_command(const PhysicsPoseModel& model, const JointTrajectory& plan,
+                                  double payload_kg, const PhysicsCommandOptions& options) {
+  options.validate();
   if (!std::isfinite(payload_kg) || payload_kg < 0.0) {
     throw InvalidArgument("--payload-kg " + format_number(payload_kg) +
                           " must be a finite mass >= 0 [kg]");

@@ -292,6 +292,11 @@ TEST(ModelCommand, FromAPhysicsModelAsTheCliGeneratesIt) {
   r.sample_rate_hz = 250.0;
   EXPECT_EQ(*top.options.shaper, design(r));
   EXPECT_GT(top.result.delay_s, run.result.delay_s);
+  EXPECT_EQ(po.to_string(),
+            "settle::PhysicsCommandOptions{250, 12, 0.01, settle::ShaperKind::ei, 0.03, \"the "
+            "plan\"}");
+  EXPECT_EQ(top.to_string(), "settle::PhysicsModelCommand{" + top.result.to_string() + ", " +
+                                 top.options.to_string() + "}");
 
   // What it refuses, with the CLI's messages.
   auto message = [&](double payload_kg, const JointTrajectory& p, const PhysicsCommandOptions& o) {
@@ -326,6 +331,7 @@ TEST(ModelCommand, FromAPhysicsModelAsTheCliGeneratesIt) {
   EXPECT_EQ(message(8.0, plan, vtol_zv),
             "--vtol applies to ei, ei2, ei3 and si; zv has no "
             "tolerance to set");
+  EXPECT_THROW(vtol_zv.validate(), InvalidArgument);
   EXPECT_THROW((void)model_command(model, plan, 20.0), InvalidData);
   EXPECT_THROW((void)model_command(model, plan, -1.0), InvalidArgument);
 }

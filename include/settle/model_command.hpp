@@ -147,6 +147,13 @@ struct PhysicsCommandOptions {
   std::optional<double> vtol;
   /// How the errors name the plan (the CLI gives its file name).
   std::string plan_name = "the plan";
+
+  /// Throws InvalidArgument for a vtol without a shaper or on a shaper without a tolerance
+  /// (the messages of model_command()); the rate, bandwidth and smoothing are checked as
+  /// ModelCommandOptions.
+  void validate() const;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const PhysicsCommandOptions&, const PhysicsCommandOptions&) = default;
 };
 
@@ -157,6 +164,8 @@ struct PhysicsModelCommand {
   /// What they were generated with: the controller (command rate, interpolation and servo
   /// bandwidth inverted), the smoothing, the shaper on top and the velocity limits.
   ModelCommandOptions options;
+  /// A C++ expression reproducing this value.
+  [[nodiscard]] std::string to_string() const;
   friend bool operator==(const PhysicsModelCommand&, const PhysicsModelCommand&) = default;
 };
 
