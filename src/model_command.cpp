@@ -420,13 +420,17 @@ std::string PhysicsModelCommand::to_string() const {
   return "settle::PhysicsModelCommand{" + result.to_string() + ", " + options.to_string() + "}";
 }
 
-PhysicsModelCommand model_command(const PhysicsPoseModel& model, const JointTrajectory& plan,
-                                  double payload_kg, const PhysicsCommandOptions& options) {
+void check_model_command_request(double payload_kg, const PhysicsCommandOptions& options) {
   options.validate();
   if (!std::isfinite(payload_kg) || payload_kg < 0.0) {
     throw InvalidArgument("--payload-kg " + format_number(payload_kg) +
                           " must be a finite mass >= 0 [kg]");
   }
+}
+
+PhysicsModelCommand model_command(const PhysicsPoseModel& model, const JointTrajectory& plan,
+                                  double payload_kg, const PhysicsCommandOptions& options) {
+  check_model_command_request(payload_kg, options);
   if (plan.joints() != kPoseJointCount) {
     throw InvalidData(options.plan_name + ": the trajectory has " + std::to_string(plan.joints()) +
                       " joints; the physics model's robot has 6");

@@ -332,6 +332,9 @@ TEST(ModelCommand, FromAPhysicsModelAsTheCliGeneratesIt) {
             "--vtol applies to ei, ei2, ei3 and si; zv has no "
             "tolerance to set");
   EXPECT_THROW(vtol_zv.validate(), InvalidArgument);
+  EXPECT_THROW(check_model_command_request(8.0, vtol_zv), InvalidArgument);
+  EXPECT_THROW(check_model_command_request(std::nan(""), {}), InvalidArgument);
+  EXPECT_NO_THROW(check_model_command_request(8.0, po));
   EXPECT_THROW((void)model_command(model, plan, 20.0), InvalidData);
   EXPECT_THROW((void)model_command(model, plan, -1.0), InvalidArgument);
 }

@@ -51,6 +51,14 @@ void shape_with_model(const ShapeArgs& a, const CLI::App& cmd) {
         "--allow-extrapolation applies to --method shaper; --method model refuses every pose "
         "and payload outside the model's calibrated range");
   }
+  PhysicsCommandOptions po;
+  if (a.shaper.sample_rate_hz > 0) po.command_rate_hz = a.shaper.sample_rate_hz;
+  po.servo_bandwidth_hz = a.servo_bandwidth_hz;
+  po.smoothing_s = a.smoothing_s;
+  if (!a.shaper.shaper.empty()) po.shaper = parse_shaper_kind(a.shaper.shaper);
+  po.vtol = a.shaper.vtol;
+  po.plan_name = a.input == "-" ? "<stdin>" : a.input;
+  check_model_command_request(*a.payload_kg, po);
   const PoseModelFile file = read_pose_model(a.model);
   const auto* physics = dynamic_cast<const PhysicsPoseModel*>(file.model.get());
   if (physics == nullptr) {
@@ -59,13 +67,6 @@ void shape_with_model(const ShapeArgs& a, const CLI::App& cmd) {
                       "(settle fit --model physics)");
   }
   const JointTrajectory input = read_trajectory_csv(a.input);
-  PhysicsCommandOptions po;
-  if (a.shaper.sample_rate_hz > 0) po.command_rate_hz = a.shaper.sample_rate_hz;
-  po.servo_bandwidth_hz = a.servo_bandwidth_hz;
-  po.smoothing_s = a.smoothing_s;
-  if (!a.shaper.shaper.empty()) po.shaper = parse_shaper_kind(a.shaper.shaper);
-  po.vtol = a.shaper.vtol;
-  po.plan_name = a.input == "-" ? "<stdin>" : a.input;
   const PhysicsModelCommand run = model_command(*physics, input, *a.payload_kg, po);
   const ModelCommand& mc = run.result;
   const ModelCommandOptions& o = run.options;

@@ -169,6 +169,11 @@ struct PhysicsModelCommand {
   friend bool operator==(const PhysicsModelCommand&, const PhysicsModelCommand&) = default;
 };
 
+/// The checks of model_command() on a physics model that need neither the model nor the plan:
+/// options.validate() and the payload (InvalidArgument "--payload-kg P must be a finite mass
+/// >= 0 [kg]"). model_command() runs them first; the CLI runs them before it reads any file.
+void check_model_command_request(double payload_kg, const PhysicsCommandOptions& options);
+
 /// The model command of `plan` (6 joints, taken as the link-side reference) for `model` with
 /// `payload_kg` [kg], as `settle shape --method model` generates it: the robot is the model's
 /// fitted description with default_payload(payload_kg), the controller is controller_from()
