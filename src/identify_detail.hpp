@@ -309,7 +309,9 @@ struct UniformRecord {
 // (end − first − 1) / (t[end − 1] − t[first]), when the stamps' jitter is at most 0.1 % of
 // their median interval (below that it is the rounding of printed time stamps); otherwise
 // their cubic Lagrange resampling at the median interval from t[first] on (exact for cubics,
-// so its error at the rates a free decay is recorded at is far below the noise).
+// so its error at the rates a free decay is recorded at is far below the noise). Throws
+// InvalidData naming the largest gap when the grid would hold more than 4 points per input
+// sample (a gap in the stamps).
 UniformRecord uniform_record(const TimeAxis& t, std::span<const double> x, std::size_t first,
                              std::size_t end);
 

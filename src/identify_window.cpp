@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 #include <optional>
@@ -41,6 +42,11 @@ double median_interval(const TimeAxis& t, std::size_t begin, std::size_t end) {
   }
   return median_of(std::move(v));
 }
+
+// Most uniform-grid samples a non-uniform record is resampled to, per sample it has: a
+// record with dropped samples has a few more grid points than samples, one with a gap in its
+// stamps arbitrarily many.
+constexpr double kMaxResampledPerSample = 4.0;
 
 // Cubic Lagrange interpolation through the four neighbouring stamps (exact for cubics, so
 // its error at the rates a free decay is recorded at is far below the noise).
@@ -437,7 +443,28 @@ UniformRecord uniform_record(const TimeAxis& t, std::span<const double> x, std::
     r.rate = static_cast<double>(end - first - 1) / (t[end - 1] - t[first]);
   } else {
     r.rate = 1.0 / dt_med;
-    const auto count = static_cast<std::size_t>(std::floor((t[end - 1] - t[first]) * r.rate)) + 1;
+    // A grid far longer than the record means a gap in its stamps: refused, naming the gap,
+    // before anything is allocated for it (a 7.2e7 s gap in 0.002 s steps asked for 3.6e10
+    // samples).
+    const double grid = std::floor((t[end - 1] - t[first]) * r.rate) + 1;
+    const double samples = static_cast<double>(end - first);
+    if (!(grid <= kMaxResampledPerSample * samples + 64)) {
+      std::size_t gap = first + 1;
+      for (std::size_t i = first + 1; i < end; ++i)
+        if (t[i] - t[i - 1] > t[gap] - t[gap - 1]) gap = i;
+      auto g4 = [](double v) {  // 4 significant digits: the message's sizes, not its values
+        char b[32];
+        std::snprintf(b, sizeof b, "%.4g", v);
+        return std::string(b);
+      };
+      throw InvalidData("time jumps by " + g4(t[gap] - t[gap - 1]) + " s at sample " +
+                        std::to_string(gap) + " (" + format_number(t[gap - 1]) + " to " +
+                        format_number(t[gap]) + " s), " + g4((t[gap] - t[gap - 1]) / dt_med) +
+                        " times the median step of " + g4(dt_med) +
+                        " s: a record with gaps that long cannot be put on a uniform grid; "
+                        "identify the part before or after the gap (--start-s, --end-s)");
+    }
+    const auto count = static_cast<std::size_t>(grid);
     r.resampled = resample(t.stamps().subspan(first, end - first), x.subspan(first, end - first),
                            t[first], dt_med, count);
     r.size = r.resampled.size();

@@ -185,6 +185,33 @@ TEST(IdentifyStages, UniformRecordResamplesNonUniformStampsExactlyForACubic) {
   EXPECT_NEAR(u.rate, 1.0 / h, 1e-9 / h);
 }
 
+// Stage 3 refuses a record whose stamps have a gap rather than resample across it (fuzz_identify
+// found a 7.2e7 s jump in 0.002 s steps that asked for 3.6e10 samples), and still resamples one
+// with a third of its samples dropped.
+TEST(IdentifyStages, UniformRecordRefusesAGapButNotDroppedSamples) {
+  std::vector<double> stamps, values;
+  for (std::size_t k = 0; k < 300; ++k) {
+    if (k % 3 == 1) continue;  // every third sample lost
+    stamps.push_back(2e-3 * static_cast<double>(k) + (k % 7 == 0 ? 1e-5 : 0.0));
+    values.push_back(std::sin(40.0 * stamps.back()));
+  }
+  const detail::UniformRecord dropped =
+      detail::uniform_record(detail::TimeAxis(stamps), values, 0, stamps.size());
+  EXPECT_FALSE(dropped.uniform);
+  EXPECT_GE(dropped.size, stamps.size() / 2);  // on the median step
+  stamps.push_back(7.2e7);
+  values.push_back(0.0);
+  const std::string why = message_of(
+      [&] { (void)detail::uniform_record(detail::TimeAxis(stamps), values, 0, stamps.size()); });
+  EXPECT_NE(why.find("time jumps by 7.2e+07 s at sample 200"), std::string::npos) << why;
+  EXPECT_NE(why.find("--start-s, --end-s"), std::string::npos) << why;
+  // Through identify() it is the same InvalidData; with the window before the gap it works.
+  EXPECT_THROW((void)identify(stamps, values), InvalidData);
+  IdentifyOptions o;
+  o.end_s = 0.59;
+  EXPECT_NO_THROW((void)identify(stamps, values, o));
+}
+
 // Stage 8's end of the window: a decay A e^{−σt} meets the floor r · s √(2 B / rate) of its
 // bandwidth B = max(σ/π, 1/T) at t = ln(A / floor) / σ; the window keeps the samples up to
 // there, and ends at the input sample there. A line that does not decay leaves it whole.
